@@ -114,7 +114,7 @@ def run(body: str = "default", harmonics: int = 3, samples: int = 21,
         "result": result,
     }
     if out is not None:
-        from musclemotion.cli.cmd_synthesize import write_synthesis
+        from musclemotion.io.synthesis_results import write_synthesis
 
         write_synthesis(result, Path(out) / f"gait_{body}_{criterion}")
     return report

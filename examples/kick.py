@@ -92,7 +92,7 @@ def run(harmonics: int = 3, samples: int = 21, max_iterations: int = 60,
         "_foot": left_foot,
     }
     if out is not None:
-        from musclemotion.cli.cmd_synthesize import write_synthesis
+        from musclemotion.io.synthesis_results import write_synthesis
 
         write_synthesis(result, Path(out) / f"kick_{criterion}")
     return report
