@@ -488,7 +488,21 @@ def _polish(A, b, lb, ub, lam, z, done):
 def _fallback(A, b, lb, ub, n, w, z0):
     """One frame with SciPy: for ``n = 2`` the elastic problem
     ``min sum z^2 + w |A z - b|^2`` (a bounded least-squares problem); otherwise the
-    smallest n-norm at the closest reachable right-hand side."""
+    smallest n-norm at the closest reachable right-hand side.
+
+    Variables with ``lb == ub`` (a muscle with no force to give at its length and speed,
+    equal control bounds) are fixed there and their part moved to the right-hand side:
+    ``lsq_linear`` refuses equal bounds, and the problem in the others is the same.
+    """
+    fixed = lb >= ub
+    if fixed.any():
+        z = lb.copy()
+        free = ~fixed
+        if free.any():
+            z[free], ok, name = _fallback(A[:, free], b - A[:, fixed] @ lb[fixed], lb[free],
+                                          ub[free], n, w, z0[free])
+            return z, ok, name
+        return z, True, "lsq_linear" if n == 2.0 else "slsqp"
     m, p = A.shape
     if n == 2.0:
         rw = math.sqrt(w)

@@ -168,6 +168,28 @@ def test_fallbacks_give_the_same_solution():
     np.testing.assert_allclose(short.z, ref.z, atol=1e-6)
 
 
+@pytest.mark.parametrize("n", [2.0, 3.0])
+def test_fallback_with_equal_bounds(n):
+    """Regression: a muscle with no force to give (bounds 0..0) and a control held at
+    0.4 (bounds 0.4..0.4) in frames sent straight to SciPy (``max_iter=0``). Fixed
+    there exactly, the others equal to the Newton solution and SciPy's SLSQP on the
+    exact problem (tolerance 1e-5); ``lsq_linear`` used to raise ValueError."""
+    A, b, lb, ub = _problem(6, F=3)
+    ub[:, 1] = 0.0
+    lb[:, 4] = ub[:, 4] = 0.4
+    z_true = np.clip(np.full(lb.shape, 0.3), lb, ub)
+    b = np.einsum("fmp,fp->fm", A, z_true)
+    newton = so.solve_batch(A, b, lb, ub, n)
+    direct = so.solve_batch(A, b, lb, ub, n, max_iter=0)
+    assert newton.converged.all() and set(newton.method) == {"newton"}
+    assert direct.converged.all() and "newton" not in direct.method
+    assert np.all(direct.z[:, 1] == 0.0) and np.all(direct.z[:, 4] == 0.4)
+    np.testing.assert_allclose(direct.z, newton.z, atol=1e-5)
+    for f in range(A.shape[0]):
+        np.testing.assert_allclose(direct.z[f], _scipy(A[f], b[f], lb[f], ub[f], n),
+                                   atol=1e-5)
+
+
 def test_infeasible_frame_reports_violation():
     """A frame whose right-hand side the bounds cannot reach: the solver still returns
     the closest point (the violation equals the bounded least-squares residual of
