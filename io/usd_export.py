@@ -21,7 +21,8 @@ What the file holds (see ``tests/test_usd_export.py``, which reads every point b
 
 Conventions. Numpy transforms here act on column vectors (translation in the last
 column); USD's ``GfMatrix4d`` acts on row vectors, so matrices are transposed on the way
-out. USD quaternions are stored (i, j, k, real). Time code ``first_frame + i`` is frame
+out. USD quaternions are stored (i, j, k, real). The transform and quaternion maths is in
+:mod:`.usd_transforms`, the proxy mesh in :mod:`.usd_mesh`. Time code ``first_frame + i`` is frame
 ``i``. Every write is atomic.
 
 Blender (checked with 5.0.1, ``tests/test_usd_blender.py``) imports all of this at its
@@ -49,14 +50,32 @@ from musclemotion.core.errors import (
 )
 from musclemotion.io.atomic import atomic_path
 from musclemotion.io.usd_mesh import ProxyMesh, Segment, proxy_mesh, segments_to_children
+from musclemotion.io.usd_transforms import (
+    continuous_quaternions,
+    local_transforms,
+    quaternions_xyzw,
+    rigid_defects,
+    up_rotation,
+    usd_matrices,
+)
+
+__all__ = [
+    "LAYOUTS",
+    "RIGID_TOLERANCE",
+    "SUFFIXES",
+    "GroundReaction",
+    "SkeletonMotion",
+    "continuous_quaternions",
+    "local_transforms",
+    "model_segments",
+    "quaternions_xyzw",
+    "skeleton_motion_from_model",
+    "write_usd",
+]
 
 SUFFIXES = (".usda", ".usdc", ".usd", ".usdz")
 LAYOUTS = ("side_by_side", "variants")
 RIGID_TOLERANCE = 1e-6  # max |R^T R - I| accepted in the input transforms
-_UP_ROTATION = {  # column-vector rotation taking a frame with key[0] up to key[1] up
-    ("Y", "Z"): np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]),
-    ("Z", "Y"): np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]]),
-}
 _LATERAL = {"Y": np.array([0.0, 0.0, 1.0]), "Z": np.array([0.0, 1.0, 0.0])}
 
 
@@ -176,112 +195,20 @@ def _check_rigid(xf: np.ndarray, m: SkeletonMotion, label: str) -> None:
         bad = m.body_names[int(np.argmin(finite))]
         raise DataMismatchError(f"{label} transform is not finite", item=bad,
                                 hint="Check that every coordinate of the motion is given.")
-    rot = xf[..., :3, :3]
-    err = np.abs(np.swapaxes(rot, -1, -2) @ rot - np.eye(3)).max(axis=(0, 2, 3))
-    det = np.linalg.det(rot).min(axis=0)
-    bottom = np.abs(xf[..., 3, :] - [0.0, 0.0, 0.0, 1.0]).max(axis=(0, 2))
-    bad = np.flatnonzero((err > RIGID_TOLERANCE) | (det <= 0) | (bottom > 0))
+    bad = np.flatnonzero(rigid_defects(xf, RIGID_TOLERANCE))
     if len(bad):
         raise DataMismatchError(
             f"{label} transform is not a rotation and translation", item=m.body_names[bad[0]])
 
 
-# --------------------------------------------------------------------------- transforms
-
-
-def _inverse_rigid(xf: np.ndarray) -> np.ndarray:
-    """Inverse of rigid transforms, shape (..., 4, 4)."""
-    out = np.zeros_like(xf)
-    rot_t = np.swapaxes(xf[..., :3, :3], -1, -2)
-    out[..., :3, :3] = rot_t
-    out[..., :3, 3] = -(rot_t @ xf[..., :3, 3, None])[..., 0]
-    out[..., 3, 3] = 1.0
-    return out
-
-
-def local_transforms(world: np.ndarray, parents: Sequence[int]) -> np.ndarray:
-    """Each joint relative to its parent (roots: relative to the skeleton).
-
-    Parameters
-    ----------
-    world : ndarray, shape (..., B, 4, 4)
-    parents : sequence of int, length B
-
-    Returns
-    -------
-    ndarray, shape (..., B, 4, 4)
-        parent <- body.
-    """
-    parents = np.asarray(parents)
-    local = world.copy()
-    child = np.flatnonzero(parents >= 0)
-    local[..., child, :, :] = _inverse_rigid(world[..., parents[child], :, :]) @ world[
-        ..., child, :, :]
-    return local
-
-
-def _usd_matrices(xf: np.ndarray) -> np.ndarray:
-    """Column-vector transforms (..., 4, 4) as USD's row-vector ``GfMatrix4d`` layout."""
-    return np.ascontiguousarray(np.swapaxes(xf, -1, -2), dtype=np.float64)
-
-
-def quaternions_xyzw(rot: np.ndarray) -> np.ndarray:
-    """Unit quaternions (x, y, z, w) of rotation matrices (column-vector convention).
-
-    Shepperd's method: of the four equivalent formulas, use the one with the largest
-    pivot, which is always >= 1/4 of the trace sum, so no cancellation.
-
-    Parameters
-    ----------
-    rot : ndarray, shape (..., 3, 3)
-
-    Returns
-    -------
-    ndarray, shape (..., 4)
-        ``w >= 0`` is not enforced; see :func:`continuous_quaternions`.
-    """
-    r = rot
-    m00, m11, m22 = r[..., 0, 0], r[..., 1, 1], r[..., 2, 2]
-    pivots = np.stack([1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22,
-                       1 + m00 + m11 + m22], -1)
-    s01, d01 = r[..., 0, 1] + r[..., 1, 0], r[..., 1, 0] - r[..., 0, 1]
-    s02, d02 = r[..., 0, 2] + r[..., 2, 0], r[..., 0, 2] - r[..., 2, 0]
-    s12, d12 = r[..., 1, 2] + r[..., 2, 1], r[..., 2, 1] - r[..., 1, 2]
-    cand = np.stack([
-        np.stack([pivots[..., 0], s01, s02, d12], -1),
-        np.stack([s01, pivots[..., 1], s12, d02], -1),
-        np.stack([s02, s12, pivots[..., 2], d01], -1),
-        np.stack([d12, d02, d01, pivots[..., 3]], -1),
-    ], -2)  # (..., 4 formulas, 4 components)
-    k = np.argmax(pivots, -1)
-    q = np.take_along_axis(cand, k[..., None, None], -2)[..., 0, :]
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
-
-
-def continuous_quaternions(q: np.ndarray) -> np.ndarray:
-    """Flip signs along axis 0 (frames) so consecutive quaternions have a positive dot
-    product (interpolation then takes the short way); frame 0 has ``w >= 0``.
-
-    Parameters
-    ----------
-    q : ndarray, shape (F, ..., 4)
-    """
-    sign0 = np.where(q[:1, ..., 3:] < 0, -1.0, 1.0)
-    dots = np.sum(q[1:] * q[:-1], axis=-1, keepdims=True)
-    steps = np.where(dots < 0, -1.0, 1.0)
-    signs = np.concatenate([sign0, sign0 * np.cumprod(steps, axis=0)], 0)
-    return q * signs
-
-
-def _up_rotation(source: str, target: str) -> np.ndarray:
-    return np.eye(3) if source == target else _UP_ROTATION[(source, target)]
+# --------------------------------------------------------------------------- up axis
 
 
 def _to_up_axis(m: SkeletonMotion, up: str) -> SkeletonMotion:
     """The motion re-expressed in a ground frame with ``up`` up (rotation about X)."""
     if m.up_axis == up:
         return m
-    rot = _up_rotation(m.up_axis, up)
+    rot = up_rotation(m.up_axis, up)
     rot4 = np.eye(4)
     rot4[:3, :3] = rot
     grf = tuple(GroundReaction(g.name, g.point @ rot.T, g.force @ rot.T)
@@ -481,8 +408,8 @@ def _write_skeleton(stage, path, motion: SkeletonMotion, joints: list[str]):
     rest = local_transforms(bind, motion.parents)
     skeleton.CreateJointsAttr(Vt.TokenArray(joints))
     skeleton.CreateJointNamesAttr(Vt.TokenArray([j.rsplit("/", 1)[-1] for j in joints]))
-    skeleton.CreateBindTransformsAttr(Vt.Matrix4dArray.FromNumpy(_usd_matrices(bind)))
-    skeleton.CreateRestTransformsAttr(Vt.Matrix4dArray.FromNumpy(_usd_matrices(rest)))
+    skeleton.CreateBindTransformsAttr(Vt.Matrix4dArray.FromNumpy(usd_matrices(bind)))
+    skeleton.CreateRestTransformsAttr(Vt.Matrix4dArray.FromNumpy(usd_matrices(rest)))
     body_names = skeleton.GetPrim().CreateAttribute(
         "musclemotion:bodyNames", Sdf.ValueTypeNames.StringArray, custom=True)
     body_names.Set(Vt.StringArray(list(motion.body_names)))
