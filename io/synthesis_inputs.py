@@ -1,0 +1,218 @@
+"""Everything a synthesis between two times of a capture needs, read from its files: what
+``musclemotion synthesize`` and each synthesis of ``musclemotion batch`` do before
+:func:`musclemotion.core.synthesis.synthesize`.
+
+The capture is markers (``.c3d``, or ``.trc`` with its ground reactions), fitted to the
+model by the analysis pipeline's inverse kinematics around the two times (``PAD_S``
+beyond each, so that the derivatives see both sides), or a coordinates file
+(``.mot``/``.sto``, e.g. an IK result, low-passed at 6 Hz). The boundary states are the
+postures, velocities and (optionally) accelerations at the two times; the contact events
+between them are the given ones, else the capture's own events, else its force plates'
+contacts, else its external loads.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from musclemotion.core.errors import DataMismatchError, InputFileError
+from musclemotion.core.model import BodyModel
+
+#: What a synthesis may minimise (:class:`musclemotion.core.synthesis.SynthesisSettings`).
+CRITERIA = ("muscle-action", "torque", "torque-change", "muscle-work")
+#: Frames fitted beyond each chosen time, s, so that the derivatives see both sides.
+PAD_S = 0.3
+#: The filter of a coordinates file's motion, Hz.
+COORDINATES_LOWPASS_HZ = 6.0
+
+
+@dataclass(frozen=True)
+class SynthesisInputs:
+    """A synthesis ready for :func:`~musclemotion.core.synthesis.synthesize`.
+
+    Attributes
+    ----------
+    model : BodyModel
+    boundary : BoundaryConditions
+        States at the two times, feet, contact events and notes.
+    reference : tuple of ndarray
+        The captured motion: times (N,), s, on the motion's clock, and coordinates
+        (N, n), rad / m (for ``initial="motion"`` and the comparison).
+    frames : ndarray, shape (F,)
+        The captured frames between the two times (the output times), s.
+    clock : float
+        Added to the motion's times to put them on the capture's clock, s.
+    notes : tuple of str
+        Where the postures came from, and the analysis' warnings.
+    events_origin : str
+        Where the contact events came from.
+    warnings : tuple of str
+        What the user should see (also among ``notes``), e.g. coordinates a coordinates
+        file has no column for.
+    read_seconds : float
+        Wall time of reading and fitting, s.
+    """
+
+    model: BodyModel
+    boundary: object
+    reference: tuple[np.ndarray, np.ndarray]
+    frames: np.ndarray
+    clock: float
+    notes: tuple[str, ...]
+    events_origin: str
+    warnings: tuple[str, ...]
+    read_seconds: float
+
+
+def load_synthesis_inputs(
+    capture_path: str | Path,
+    t_from: float,
+    t_to: float,
+    *,
+    model: str | Path | BodyModel = "default",
+    grf: str | Path | None = None,
+    external_loads: str | Path | None = None,
+    events: Sequence[str] | None = None,
+    accelerations: str = "capture",
+    analysis_settings=None,
+) -> SynthesisInputs:
+    """Read a capture and build the boundary conditions between two of its times.
+
+    Parameters
+    ----------
+    capture_path : str or Path
+        Markers (``.c3d``, ``.trc``) or coordinates (``.mot``, ``.sto``).
+    t_from, t_to : float
+        The two times on the capture's clock, s.
+    model : str, Path or BodyModel
+        ``.osim``, ``.mmodel.json``, ``"default"`` or ``"child"`` (scaled to the capture's
+        subject), or a model already made the subject's (used as it is).
+    grf, external_loads : str or Path, optional
+        Ground reactions ``.mot`` and OpenSim ExternalLoads ``.xml`` of a TRC capture.
+    events : sequence of str, optional
+        Contact events on the capture's clock, ``"foot:kind@s"`` (e.g. ``"right:off@1.2"``);
+        None for the capture's events, plates or loads.
+    accelerations : {"capture", "zero"}
+        Boundary accelerations from the capture, or zero (postures at rest).
+    analysis_settings : AnalysisSettings, optional
+        The inverse kinematics' options for a marker capture (marker weights, coordinate
+        tasks, accuracy, gap filling); its time range and muscles are set here.
+
+    Raises
+    ------
+    MuscleMotionError
+        A file that cannot be read, loads with a coordinates file, times that are not a
+        range within the capture.
+    """
+    from musclemotion.core.synthesis.boundary import (
+        boundary_conditions,
+        boundary_states,
+        events_from_capture,
+        events_from_loads,
+        events_from_plate_contacts,
+        parse_events,
+    )
+    from musclemotion.core.zmp import default_feet
+
+    began = time.perf_counter()
+    capture_path = Path(capture_path)
+    if not capture_path.exists():
+        raise InputFileError("no such file", path=capture_path, hint="Check the path.")
+    source = _read_motion(capture_path, t_from, t_to, model, grf, external_loads,
+                          analysis_settings)
+    body = source["model"]
+    times, q = source["times"], source["q"]
+    start, end = boundary_states(times, q, t_from, t_to, accelerations=accelerations,
+                                 qd=source["qd"], qdd=source["qdd"])
+    feet = default_feet(body)
+    clock = source["clock"]  # capture-clock time = motion time + clock
+    if events is not None:
+        found = tuple(_shift(e, -clock) for e in parse_events(events))
+        origin = "given on the command line"
+    elif source["events"]:
+        found = events_from_capture(source["events"], start.time, end.time)
+        origin = "the capture's events"
+    elif source["contacts"]:
+        found = events_from_plate_contacts(source["contacts"], start.time, end.time)
+        origin = "force-plate contacts"
+    elif source["loads"]:
+        found = events_from_loads(body, source["loads"], feet, start.time, end.time)
+        origin = "the external loads"
+    else:
+        found, origin = (), "none (no events, plates or loads)"
+    boundary = boundary_conditions(body, start, end, feet=feet, events=found,
+                                   notes=(f"contact events: {origin}",) + source["notes"])
+    frames = times[(times >= start.time - 1e-9) & (times <= end.time + 1e-9)]
+    return SynthesisInputs(model=body, boundary=boundary, reference=(times, q),
+                           frames=frames, clock=clock, notes=source["notes"],
+                           events_origin=origin, warnings=source["warnings"],
+                           read_seconds=time.perf_counter() - began)
+
+
+def _shift(event, dt: float):
+    return replace(event, time=event.time + dt)
+
+
+def _load(model, height_m=None, mass_kg=None) -> BodyModel:
+    from .models import load_model
+
+    if isinstance(model, BodyModel):
+        return model
+    return load_model(model, height_m=height_m, mass_kg=mass_kg)
+
+
+def _read_motion(path: Path, t_from: float, t_to: float, model, grf, external_loads,
+                 analysis_settings) -> dict:
+    """The model and the captured coordinates over time, with events, plate contacts and
+    external loads where the capture has them; times on the motion's clock (``clock`` is
+    added to get the capture's)."""
+    from .capture_reader import TABLE_SUFFIXES
+
+    suffix = path.suffix.lower()
+    if suffix in TABLE_SUFFIXES:
+        if grf is not None or external_loads is not None:
+            raise InputFileError("ground reactions go with a marker capture, not a "
+                                 "coordinates file", path=grf or external_loads)
+        from musclemotion.core.kinematic_derivatives import coordinate_kinematics
+
+        from .coordinates import read_coordinates
+
+        body = _load(model)
+        read = read_coordinates(body, path)
+        kin = coordinate_kinematics(read.times, read.q, COORDINATES_LOWPASS_HZ)
+        warnings = () if not read.missing else (
+            f"{len(read.missing)} coordinate(s) not in {path.name} are held at 0, as OpenSim "
+            f"does: {', '.join(read.missing)}",)
+        notes = (f"coordinates from {path}, low-passed at {COORDINATES_LOWPASS_HZ:g} Hz",)
+        return {"model": body, "times": kin.times, "q": kin.q, "qd": kin.qd,
+                "qdd": kin.qdd, "clock": 0.0, "events": (), "contacts": (), "loads": (),
+                "notes": notes + warnings, "warnings": warnings}
+    from musclemotion.core.pipeline import AnalysisSettings, analyze
+
+    from .capture_reader import read_capture
+
+    if external_loads is not None and suffix == ".c3d":
+        raise InputFileError("an ExternalLoads file goes with a TRC capture; a C3D carries "
+                             "its own force plates", path=external_loads)
+    capture = read_capture(path, grf=grf, external_loads=external_loads)
+    body = _load(model, height_m=capture.subject.height_m, mass_kg=capture.subject.mass_kg)
+    t0 = max(0.0, t_from - PAD_S)
+    t1 = min(capture.duration_s, t_to + PAD_S)
+    if not t_from < t_to or t_to > capture.duration_s + 1e-9:
+        raise DataMismatchError(f"--from {t_from:g} s / --to {t_to:g} s are not a "
+                                f"range within the capture (0 to {capture.duration_s:g} s)",
+                                path=path)
+    settings = analysis_settings or AnalysisSettings()
+    analysis = analyze(body, capture, replace(settings, start_s=t0, end_s=t1, muscles=False))
+    kin = analysis.kinematics
+    return {"model": body, "times": kin.times, "q": kin.q, "qd": kin.qd, "qdd": kin.qdd,
+            "clock": 0.0, "events": capture.events, "contacts": analysis.ground.contacts,
+            "loads": capture.external_loads,
+            "notes": (f"postures by inverse kinematics of {path} "
+                      f"({1000 * float(np.nanmean(analysis.ik.rms_error)):.1f} mm RMS)",)
+            + tuple(analysis.warnings), "warnings": ()}
