@@ -2,12 +2,16 @@
 
     musclemotion batch STUDY --out DIR [--workers N | --scheduler ADDRESS]
         [--model MODEL] [--lowpass HZ] [--criterion C] [--exponent N] [--no-muscles]
-        [--force] [--synthesize FROM:TO ...] [--quiet]
+        [--force] [--synthesize FROM:TO ...] [--synthesis-criterion C] [--harmonics M]
+        [--samples N] [--max-iterations N] [--no-stabilise] [--quiet]
 
 STUDY is a study table (.csv) or a folder with one subfolder per trial (see
 :mod:`musclemotion.io.study`). Each trial's results go to ``DIR/<trial>/``; the study's
-table is ``DIR/study_summary.csv``. Exit status 0 when every trial ran or was unchanged,
-1 when some failed, 130 when cancelled (the table then lists what ran).
+table is ``DIR/study_summary.csv``. With ``--synthesize`` (or a table's ``synthesize_from``
+and ``synthesize_to`` columns) each trial also synthesises the motions between those
+times into ``DIR/<trial>/synthesis_<from>_<to>/``. Exit status 0 when every trial (and
+synthesis) ran or was unchanged, 1 when some failed, 130 when cancelled (the table then
+lists what ran).
 """
 
 from __future__ import annotations
@@ -18,19 +22,23 @@ import time
 from pathlib import Path
 
 from musclemotion.core.errors import InputFileError, MuscleMotionError
+from musclemotion.io.synthesis_inputs import CRITERIA
 
 SUMMARY_FILE = "study_summary.csv"
 
 EPILOG = """\
 study table columns (CSV, header row; only 'capture' is required):
   trial, capture, static, model, grf, external_loads, ik_setup, scale_setup, actuators,
-  settings -- paths relative to the table; settings as 'start=0.5; end=2; muscles=no'
+  settings -- paths relative to the table; settings as 'start=0.5; end=2; muscles=no';
+  synthesize_from, synthesize_to -- times in s, several separated by ';' (pairs in order);
+  synthesis_criterion (or criterion), synthesis_harmonics (or harmonics) -- of that row
 study folder: one subfolder per trial with its capture (.c3d/.trc; a second one named
   *static*/*calib* is the static trial), GRF .mot, ExternalLoads/IK/Scale/ForceSet .xml,
   model (.osim/.mmodel.json) and optionally settings.txt (one key=value a line)
 settings keys: start, end (s), lowpass (Hz, 0 for none), criterion (pcsa|activation),
   exponent, muscles (yes|no), max_gap (frames)
 a re-run skips the trials whose inputs and settings are unchanged (--force runs all)
+syntheses land in <trial>/synthesis_<from>_<to>/ (the files of 'musclemotion synthesize')
 """
 
 
@@ -56,16 +64,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-muscles", action="store_true", help="skip muscle forces")
     parser.add_argument("--force", action="store_true",
                         help="re-run trials whose inputs and settings are unchanged")
-    parser.add_argument("--synthesize", nargs="+", metavar="FROM:TO", default=[],
-                        help="also synthesise motions between these capture times, s "
-                        "(not yet available in batch: refused)")
+    parser.add_argument("--synthesize", action="append", metavar="FROM:TO", default=[],
+                        help="also synthesise the motion between these capture times, s, "
+                        "for every trial whose row names no pairs (repeatable)")
+    parser.add_argument("--synthesis-criterion", choices=CRITERIA, default="muscle-action",
+                        help="what the synthesised motions minimise (default muscle-action)")
+    parser.add_argument("--harmonics", type=int, default=3, metavar="M",
+                        help="Fourier harmonics of every synthesised trajectory (default 3)")
+    parser.add_argument("--samples", type=int, default=21,
+                        help="time samples of each synthesis (default 21)")
+    parser.add_argument("--max-iterations", type=int, default=60,
+                        help="BFGS iterations of each synthesis' criterion stage (default 60)")
+    parser.add_argument("--no-stabilise", action="store_true",
+                        help="skip the stabilisation of the synthesised postures and motions")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def run(args: argparse.Namespace) -> int:
     from musclemotion.io.batch import write_study_summary
     from musclemotion.io.batch_parallel import run_study
-    from musclemotion.io.study import TrialSettings, read_study
+    from musclemotion.io.study import SynthesisRequest, TrialSettings, parse_pair, read_study
 
     from .terminal import ProgressBar, cancel_on_interrupt
 
@@ -74,7 +92,12 @@ def run(args: argparse.Namespace) -> int:
     defaults = TrialSettings(
         lowpass_hz=args.lowpass if args.lowpass and args.lowpass > 0 else None,
         criterion=args.criterion, exponent=args.exponent, muscles=not args.no_muscles)
-    trials = read_study(args.study, defaults, model=args.model, exclude=args.out)
+    synthesis = SynthesisRequest(
+        pairs=tuple(parse_pair(text) for text in args.synthesize),
+        criterion=args.synthesis_criterion, harmonics=args.harmonics, samples=args.samples,
+        max_iterations=args.max_iterations, stabilise=not args.no_stabilise)
+    trials = read_study(args.study, defaults, model=args.model, exclude=args.out,
+                        synthesis=synthesis)
     try:
         args.out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -102,39 +125,29 @@ def run(args: argparse.Namespace) -> int:
                              path=args.out / SUMMARY_FILE) from None
     counts = {s: sum(r["status"] == s for r in outcome.rows)
               for s in ("ok", "unchanged", "failed", "cancelled")}
+    failed_syntheses = 0
     for row in outcome.rows:
         if row["status"] == "failed":
             print(f"batch: {row['trial']}: failed: {row['message']}", file=sys.stderr)
+        n = str(row.get("synthesis_status") or "").split(";").count("failed")
+        if n:
+            failed_syntheses += n
+            print(f"batch: {row['trial']}: {n} synthesis(es) failed: "
+                  f"{row['synthesis_message']}", file=sys.stderr)
     shown = ", ".join(f"{n} {s}" for s, n in counts.items() if n)
+    if failed_syntheses:
+        shown += f"; {failed_syntheses} synthesis(es) failed"
     print(f"batch: {len(trials)} trial(s) on {outcome.backend}: {shown}; "
           f"{time.perf_counter() - t0:.1f} s; table {table}")
     if outcome.cancelled:
         return 130
-    return 1 if counts["failed"] else 0
+    return 1 if counts["failed"] or failed_syntheses else 0
 
 
 def _check(args: argparse.Namespace) -> None:
     if args.workers is not None and args.workers < 1:
         raise MuscleMotionError(f"--workers {args.workers} is not a positive number",
                                 item="--workers")
-    if args.synthesize:
-        pairs = [_pair(text) for text in args.synthesize]
-        raise MuscleMotionError(
-            f"motion synthesis ({len(pairs)} pair(s) given) is not available in batch in "
-            "this version of musclemotion", item="--synthesize",
-            hint="Run the batch without --synthesize.")
-
-
-def _pair(text: str) -> tuple[float, float]:
-    start, sep, end = text.partition(":")
-    try:
-        if not sep:
-            raise ValueError
-        pair = (float(start), float(end))
-    except ValueError:
-        raise MuscleMotionError(f"--synthesize {text!r} is not FROM:TO (times in s)",
-                                item="--synthesize", hint="E.g. --synthesize 0.5:1.2") from None
-    if not pair[1] > pair[0]:
-        raise MuscleMotionError(f"--synthesize {text!r} does not end after it starts",
-                                item="--synthesize")
-    return pair
+    if args.harmonics < 0 or args.samples < 5 or args.max_iterations < 1:
+        raise MuscleMotionError("--harmonics must be 0 or more, --samples at least 5 and "
+                                "--max-iterations at least 1", item="--harmonics")

@@ -9,8 +9,16 @@ A trial's folder holds, besides the results of :func:`~.results.write_analysis`,
 ``batch.json``: the content hash of its inputs and settings and its row. A later run
 whose hash is the same skips the trial (status ``unchanged``). The hash covers the bytes
 of every input file (capture, static trial, GRF, ExternalLoads, setups, model file, or the
-built-in model's name), the trial's settings and musclemotion's version; not file names
-or dates, so a copied or touched file is still unchanged.
+built-in model's name), the trial's settings, its synthesis settings where it has pairs,
+and musclemotion's version; not file names or dates, so a copied or touched file is still
+unchanged.
+
+A trial with synthesis pairs (:class:`~.study.SynthesisRequest`) then synthesises each
+motion as ``musclemotion synthesize`` would, into ``synthesis_<from>_<to>/`` of its folder
+(:func:`~.synthesis_results.write_synthesis`). A failed synthesis keeps the analysis: the
+row's ``synthesis_*`` columns and that folder's ``error.txt`` say why, and the trial gets
+no ``batch.json`` (the next run tries it again). With several pairs the ``synthesis_*``
+cells hold one value per pair, separated by ``;``.
 """
 
 from __future__ import annotations
@@ -31,7 +39,7 @@ from pathlib import Path
 from musclemotion.core.errors import Cancelled, InputFileError, MuscleMotionError
 
 from .atomic import atomic_open
-from .study import Trial, folder_name
+from .study import Trial, folder_name, synthesis_folder
 
 HASH_FILE = "batch.json"
 ERROR_FILE = "error.txt"
@@ -44,7 +52,11 @@ SUMMARY_COLUMNS = (
     "marker_max_error_m", "residual_force_rms_n", "residual_moment_rms_nm",
     *(f"peak_{name}_nm" for name in PEAK_MOMENTS),
     "run_time_s", "model", "ground_reactions", "output",
+    "synthesis", "synthesis_status", "synthesis_message", "synthesis_criterion",
+    "synthesis_criterion_value", "synthesis_seconds", "synthesis_zmp_inside_fraction",
 )
+#: Where the ``synthesis_*`` cells of a trial with several pairs separate the pairs' values.
+PAIR_SEPARATOR = ";"
 STATUSES = ("ok", "unchanged", "failed", "cancelled")
 _CHUNK = 1 << 20
 
@@ -90,6 +102,8 @@ def trial_hash(trial: Trial) -> str:
         "model": None if "model" in inputs else trial.model,
         "settings": asdict(trial.settings),
     }
+    if trial.synthesis.pairs:  # absent otherwise: the hashes of analyses only stay the same
+        described["synthesis"] = asdict(trial.synthesis)
     text = json.dumps(described, sort_keys=True, allow_nan=True)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
@@ -144,7 +158,8 @@ def run_trial(trial: Trial, out_root: str | Path, force: bool = False,
         message = f"internal error {type(error).__name__}: {error}"
         return _failed(trial, folder, message, t0, traceback.format_exc())
     row["run_time_s"] = time.perf_counter() - t0
-    _write_hash_file(folder, digest, row)
+    if "failed" not in str(row.get("synthesis_status") or ""):
+        _write_hash_file(folder, digest, row)
     return row
 
 
@@ -198,11 +213,86 @@ def _analyse(trial: Trial, out_root: Path, folder: Path, digest: str, cancel) ->
                                       "read_seconds": loaded.read_seconds,
                                       "scaling": scaling_summary(loaded.scaling),
                                       "trial": trial.name, "input_hash": digest})
+        outcomes = [_synthesise(trial, loaded, pair, scratch, digest, cancel)
+                    for pair in trial.synthesis.pairs]
         _replace_folder(scratch, folder)
     except BaseException:
         shutil.rmtree(scratch, ignore_errors=True)
         raise
-    return _result_row(trial, result, summary(result, capture.start_time_s), folder.name)
+    row = _result_row(trial, result, summary(result, capture.start_time_s), folder.name)
+    if outcomes:
+        row.update(_synthesis_cells(trial, outcomes))
+    return row
+
+
+def _synthesise(trial: Trial, loaded, pair: tuple[float, float], trial_folder: Path,
+                digest: str, cancel) -> dict:
+    """Synthesise the motion between the two times of ``pair`` into its folder inside
+    ``trial_folder``; its outcome (status, message, criterion value, seconds, ZMP inside
+    fraction). Raises only :class:`Cancelled`."""
+    from musclemotion.core.synthesis import SynthesisSettings, synthesize
+
+    from .synthesis_inputs import load_synthesis_inputs
+    from .synthesis_results import write_synthesis
+
+    request = trial.synthesis
+    out = trial_folder / synthesis_folder(*pair)
+    details = None
+    try:
+        inputs = load_synthesis_inputs(trial.capture, pair[0], pair[1], model=loaded.model,
+                                       grf=trial.grf, external_loads=trial.external_loads,
+                                       analysis_settings=loaded.settings)
+        settings = SynthesisSettings(criterion=request.criterion, harmonics=request.harmonics,
+                                     samples=request.samples, stabilise=request.stabilise,
+                                     max_iterations=request.max_iterations)
+        result = synthesize(inputs.model, inputs.boundary, settings,
+                            reference=inputs.reference, output_times=inputs.frames,
+                            cancel=cancel)
+        write_synthesis(result, out, inputs.clock, {
+            "inputs": {"capture": str(trial.capture), "model": trial.model,
+                       "from_s": pair[0], "to_s": pair[1]},
+            "read_seconds": inputs.read_seconds, "trial": trial.name, "input_hash": digest})
+        info = result.summary()
+        return {"status": "ok", "message": _warnings_text(info["warnings"]),
+                "criterion_value": info["criterion_value"], "seconds": info["seconds"],
+                "zmp_inside_fraction": info["zmp_inside_fraction"]}
+    except Cancelled:
+        raise
+    except MuscleMotionError as error:
+        message = str(error)
+    except MemoryError:
+        message = "out of memory; try fewer samples or harmonics"
+    except Exception as error:  # noqa: BLE001 - one synthesis's bug must not stop the trial
+        message = f"internal error {type(error).__name__}: {error}"
+        details = traceback.format_exc()
+    with contextlib.suppress(OSError):
+        out.mkdir(parents=True, exist_ok=True)
+        with atomic_open(out / ERROR_FILE) as handle:
+            handle.write(f"{trial.name} {pair[0]:g}:{pair[1]:g}: {message}\n")
+            if details:
+                handle.write("\n" + details)
+    return {"status": "failed", "message": message}
+
+
+def _synthesis_cells(trial: Trial, outcomes: list[dict]) -> dict:
+    """The ``synthesis_*`` cells of a row: one value per pair (``;`` between pairs)."""
+    pairs = trial.synthesis.pairs
+
+    def cell(key: str):
+        values = [o.get(key) for o in outcomes]
+        if len(values) == 1:
+            return values[0]
+        return PAIR_SEPARATOR.join(_cell(v) for v in values)
+
+    messages = [f"{a:g}:{b:g}{' failed' if o['status'] == 'failed' else ''}: {o['message']}"
+                for (a, b), o in zip(pairs, outcomes, strict=True) if o["message"]]
+    return {"synthesis": PAIR_SEPARATOR.join(f"{a:g}:{b:g}" for a, b in pairs),
+            "synthesis_status": cell("status"),
+            "synthesis_message": " | ".join(messages),
+            "synthesis_criterion": trial.synthesis.criterion,
+            "synthesis_criterion_value": cell("criterion_value"),
+            "synthesis_seconds": cell("seconds"),
+            "synthesis_zmp_inside_fraction": cell("zmp_inside_fraction")}
 
 
 def _replace_folder(new: Path, folder: Path) -> None:

@@ -17,6 +17,15 @@ Two ways to describe a study:
   scale_setup    an OpenSim Scale setup for the static trial
   actuators      an OpenSim actuator force set (residuals, reserves)
   settings       ``key=value`` pairs separated by ``;`` (see :func:`parse_settings`)
+  synthesize_from, synthesize_to
+                 motions to synthesise, s on the capture's clock: one time or several
+                 separated by ``;`` in each (pairs in order), e.g. ``0.5; 1.4`` and
+                 ``1.2; 2.0``
+  synthesis_criterion
+                 what they minimise (``muscle-action``, ``torque``, ``torque-change``,
+                 ``muscle-work``; alias ``criterion``)
+  synthesis_harmonics
+                 their Fourier harmonics (alias ``harmonics``)
   ============== =========================================================================
 
   Relative paths are relative to the table's folder; lines whose first cell starts with
@@ -44,6 +53,7 @@ from musclemotion.core.errors import InputFileError, MuscleMotionError
 
 from .model_file import SUFFIX as MODEL_FILE_SUFFIX
 from .models import is_builtin
+from .synthesis_inputs import CRITERIA as SYNTHESIS_CRITERIA
 
 CAPTURE_SUFFIXES = (".c3d", ".trc")
 GRF_SUFFIXES = (".mot", ".sto")
@@ -52,9 +62,11 @@ SETTINGS_FILE = "settings.txt"
 STATIC_WORDS = ("static", "calib")
 
 COLUMNS = ("trial", "capture", "static", "model", "grf", "external_loads", "ik_setup",
-           "scale_setup", "actuators", "settings")
+           "scale_setup", "actuators", "settings", "synthesize_from", "synthesize_to",
+           "synthesis_criterion", "synthesis_harmonics")
 ALIASES = {"markers": "capture", "static_trial": "static", "force_plates": "grf",
-           "ground_reactions": "grf", "externalloads": "external_loads"}
+           "ground_reactions": "grf", "externalloads": "external_loads",
+           "criterion": "synthesis_criterion", "harmonics": "synthesis_harmonics"}
 FILE_ROLES = ("capture", "static", "grf", "external_loads", "ik_setup", "scale_setup",
               "actuators")
 #: The root elements of the OpenSim XML files a trial folder may hold, by role.
@@ -90,6 +102,104 @@ class TrialSettings:
 
 
 @dataclass(frozen=True)
+class SynthesisRequest:
+    """The motions to synthesise from one trial's capture (``musclemotion synthesize``).
+
+    Attributes
+    ----------
+    pairs : tuple of (float, float)
+        (from, to) times on the capture's clock, s; empty for no synthesis.
+    criterion : str
+        One of :data:`SYNTHESIS_CRITERIA`.
+    harmonics : int
+        Fourier harmonics of every trajectory, 0 or more.
+    samples : int
+        Time samples of the optimisation, 5 or more.
+    max_iterations : int
+        BFGS iterations of the criterion stage.
+    stabilise : bool
+        Whether the postures and the motion are stabilised.
+    """
+
+    pairs: tuple[tuple[float, float], ...] = ()
+    criterion: str = "muscle-action"
+    harmonics: int = 3
+    samples: int = 21
+    max_iterations: int = 60
+    stabilise: bool = True
+
+    def __post_init__(self) -> None:
+        if self.criterion not in SYNTHESIS_CRITERIA:
+            raise MuscleMotionError(
+                f"synthesis criterion {self.criterion!r} is not one of "
+                f"{', '.join(SYNTHESIS_CRITERIA)}",
+                hint="The muscle force criterion of the analysis (pcsa, activation) goes in "
+                "the settings, e.g. 'criterion=pcsa'." if self.criterion in ("pcsa",
+                                                                             "activation")
+                else None)
+        if self.harmonics < 0 or self.samples < 5 or self.max_iterations < 1:
+            raise MuscleMotionError("synthesis harmonics must be 0 or more, samples at least "
+                                    "5 and iterations at least 1")
+        for t_from, t_to in self.pairs:
+            if not t_to > t_from:
+                raise MuscleMotionError(f"synthesis {t_from:g}:{t_to:g} does not end after "
+                                        "it starts")
+
+
+def synthesis_folder(t_from: float, t_to: float) -> str:
+    """The folder, inside its trial's, of the motion synthesised between two times."""
+    return f"synthesis_{t_from:g}_{t_to:g}"
+
+
+def parse_pair(text: str, item: str = "--synthesize") -> tuple[float, float]:
+    """``"FROM:TO"`` (s) as a pair of floats.
+
+    Raises
+    ------
+    MuscleMotionError
+        Not two numbers, or not ending after it starts.
+    """
+    start, sep, end = text.partition(":")
+    try:
+        if not sep:
+            raise ValueError
+        pair = (float(start), float(end))
+    except ValueError:
+        raise MuscleMotionError(f"{item} {text!r} is not FROM:TO (times in s)",
+                                item=item, hint="E.g. --synthesize 0.5:1.2") from None
+    if not pair[1] > pair[0]:
+        raise MuscleMotionError(f"{item} {text!r} does not end after it starts", item=item)
+    return pair
+
+
+def _table_synthesis(cells: dict, base: SynthesisRequest) -> SynthesisRequest:
+    """``base`` with a table row's own synthesis cells applied."""
+    froms = [c.strip() for c in cells.get("synthesize_from", "").split(";") if c.strip()]
+    tos = [c.strip() for c in cells.get("synthesize_to", "").split(";") if c.strip()]
+    values: dict = {}
+    if froms or tos:
+        if len(froms) != len(tos):
+            raise MuscleMotionError(f"synthesize_from has {len(froms)} time(s), synthesize_to "
+                                    f"{len(tos)}", hint="Give one 'to' for every 'from'.")
+        try:
+            values["pairs"] = tuple((float(a), float(b)) for a, b in zip(froms, tos,
+                                                                          strict=True))
+        except ValueError:
+            raise MuscleMotionError(f"synthesize_from/to {';'.join(froms)!r} / "
+                                    f"{';'.join(tos)!r} are not times in s",
+                                    hint="E.g. '0.5; 1.4' and '1.2; 2.0'.") from None
+    if cells.get("synthesis_criterion"):
+        values["criterion"] = cells["synthesis_criterion"].lower()
+    if cells.get("synthesis_harmonics"):
+        try:
+            values["harmonics"] = int(cells["synthesis_harmonics"])
+        except ValueError:
+            raise MuscleMotionError(f"harmonics {cells['synthesis_harmonics']!r} is not a "
+                                    "whole number") from None
+    return replace(base, **values)
+
+
+@dataclass(frozen=True)
 class Trial:
     """One trial of a study: its files and settings (picklable, for worker processes).
 
@@ -102,6 +212,8 @@ class Trial:
         A model file's path, or ``"default"`` / ``"child"``.
     static, grf, external_loads, ik_setup, scale_setup, actuators : Path or None
     settings : TrialSettings
+    synthesis : SynthesisRequest
+        The motions to synthesise after the analysis (none by default).
     problem : str or None
         Why the trial cannot run, found while reading the study; None if it can.
     """
@@ -116,6 +228,7 @@ class Trial:
     scale_setup: Path | None = None
     actuators: Path | None = None
     settings: TrialSettings = field(default_factory=TrialSettings)
+    synthesis: SynthesisRequest = field(default_factory=SynthesisRequest)
     problem: str | None = None
 
     def inputs(self) -> dict[str, Path]:
@@ -204,7 +317,8 @@ def _setting_value(name: str, key: str, value: str):
 
 
 def read_study(study: str | Path, settings: TrialSettings | None = None,
-               model: str = "default", exclude: Path | None = None) -> list[Trial]:
+               model: str = "default", exclude: Path | None = None,
+               synthesis: SynthesisRequest | None = None) -> list[Trial]:
     """The trials of a study table (``.csv``) or study folder.
 
     Parameters
@@ -216,6 +330,9 @@ def read_study(study: str | Path, settings: TrialSettings | None = None,
         The model of trials that name none.
     exclude : Path, optional
         A folder inside a study folder that is not a trial (the output folder).
+    synthesis : SynthesisRequest, optional
+        Every trial's syntheses unless its own row names pairs (its criterion and
+        harmonics cells override those of this).
 
     Raises
     ------
@@ -225,13 +342,15 @@ def read_study(study: str | Path, settings: TrialSettings | None = None,
     """
     path = Path(study)
     settings = settings or TrialSettings()
+    synthesis = synthesis or SynthesisRequest()
     if path.is_dir():
-        trials = _from_folder(path, settings, model, exclude)
+        trials = [replace(t, synthesis=synthesis)
+                  for t in _from_folder(path, settings, model, exclude)]
     elif path.is_file():
         if path.suffix.lower() != ".csv":
             raise InputFileError("a study is a .csv study table or a folder of trial folders",
                                  path=path, hint="See 'musclemotion batch --help'.")
-        trials = _from_table(path, settings, model)
+        trials = _from_table(path, settings, model, synthesis)
     else:
         raise InputFileError("no such study table or folder", path=path,
                              hint="Check the path.")
@@ -262,7 +381,8 @@ def _check_unique(trials: list[Trial], path: Path) -> None:
         seen[key] = trial.name
 
 
-def _from_table(path: Path, settings: TrialSettings, model: str) -> list[Trial]:
+def _from_table(path: Path, settings: TrialSettings, model: str,
+                synthesis: SynthesisRequest) -> list[Trial]:
     try:
         with open(path, newline="", encoding="utf-8-sig") as handle:
             rows = list(csv.reader(handle))
@@ -284,7 +404,7 @@ def _from_table(path: Path, settings: TrialSettings, model: str) -> list[Trial]:
             raise InputFileError(f"row {number} has {len(row)} cells, the header "
                                  f"{len(columns)}", path=path, item=f"row {number}")
         cells = {col: row[i].strip() if i < len(row) else "" for i, col in enumerate(columns)}
-        trials.append(_table_trial(cells, path.parent, settings, model, number))
+        trials.append(_table_trial(cells, path.parent, settings, model, synthesis, number))
     return trials
 
 
@@ -298,7 +418,7 @@ def _column(name: str, path: Path) -> str:
 
 
 def _table_trial(cells: dict, folder: Path, settings: TrialSettings, model: str,
-                 number: int) -> Trial:
+                 synthesis: SynthesisRequest, number: int) -> Trial:
     def file(key: str) -> Path | None:
         value = cells.get(key, "")
         if not value:
@@ -316,9 +436,14 @@ def _table_trial(cells: dict, folder: Path, settings: TrialSettings, model: str,
         trial_settings = parse_settings(cells.get("settings", ""), settings)
     except MuscleMotionError as error:
         trial_settings, problem = settings, f"settings of row {number}: {error}"
+    try:
+        trial_synthesis = _table_synthesis(cells, synthesis)
+    except MuscleMotionError as error:
+        trial_synthesis = synthesis
+        problem = problem or f"synthesis of row {number}: {error}"
     return Trial(name=name, capture=capture, model=trial_model,
                  **{role: file(role) for role in FILE_ROLES if role != "capture"},
-                 settings=trial_settings, problem=problem)
+                 settings=trial_settings, synthesis=trial_synthesis, problem=problem)
 
 
 def _from_folder(folder: Path, settings: TrialSettings, model: str,
