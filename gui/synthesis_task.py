@@ -10,6 +10,13 @@ states come from the analysis' kinematics (the fitted coordinates low-pass filte
 differentiated), and the contact events between the two frames from the capture's
 events, else its force plates' contacts, else its external loads (``"auto"``), or from
 one of those, or typed by the user.
+
+Once per synthesis, on the same worker thread, both motions are priced alike on the
+analysed frames between the two (:func:`motion_values`): every criterion the model can
+price, S and the fraction of frames with the ZMP in the support area, the real motion's
+feet down from the same contact events. They are kept in the synthesised motion's
+``info["comparison"]`` (see :func:`motion_values`), so a saved session keeps them with the
+motion.
 """
 
 from __future__ import annotations
@@ -117,6 +124,59 @@ def contact_events(options: SynthesisOptions, capture: Capture, result: Analysis
     return (), "none (no events, plates or loads)"
 
 
+def _values(model, times, q, qd, qdd, contact, feet, floor, names) -> dict:
+    from musclemotion.core.synthesis.motion_criteria import motion_criteria, stability_summary
+
+    values = motion_criteria(model, times, q, qd, qdd, contact, feet=feet, floor=floor,
+                             criteria=names)
+    S, inside = stability_summary(model, times, q, qd, qdd, contact, feet=feet, floor=floor)
+    return {**values, "S": S, "zmp_inside_fraction": inside}
+
+
+def motion_values(out, conditions, kin, inside, cancel: CancelToken) -> dict:
+    """The real and the synthesised motion priced alike, for the comparison view.
+
+    Parameters
+    ----------
+    out : SynthesisResult
+        On the analysed frames ``kin.times[inside]``.
+    conditions : BoundaryConditions
+        As given to the synthesis (feet, floor, feet down at the start, events).
+    kin : CoordinateKinematics
+        The analysis' kinematics (filtered q, qd, qdd).
+    inside : ndarray of bool
+        The frames between the two.
+
+    Returns
+    -------
+    dict
+        ``{"criterion", "frames", "start_s", "end_s", "optimiser_value",
+        "optimiser_samples", "real": {...}, "synthesised": {...}}``, each of the two a
+        dict of every criterion the model prices (:data:`CRITERIA`' keys), ``"S"`` (N m s)
+        and ``"zmp_inside_fraction"`` (0-1); JSON-able.
+    """
+    from musclemotion.core.synthesis.motion_criteria import contact_from_events, priced_criteria
+
+    model = out.model
+    names = priced_criteria(model, tuple(CRITERIA))
+    feet, floor = conditions.feet, conditions.floor
+    times = kin.times[inside]
+    contact = contact_from_events(times, conditions.foot_names, conditions.initial_contact,
+                                  conditions.events)
+    cancel.check()
+    real = _values(model, times, kin.q[inside], kin.qd[inside], kin.qdd[inside], contact, feet,
+                   floor, names)
+    cancel.check()
+    m = out.motion
+    synthesised = _values(model, m.times, m.q, m.qd, m.qdd, m.contact, feet, floor, names)
+    return {"criterion": out.criterion, "frames": int(times.size),
+            "start_s": float(times[0]), "end_s": float(times[-1]),
+            "optimiser_value": float(out.criterion_value),
+            "optimiser_samples": int(out.settings.get("grid_samples", 0)),
+            "real": {k: float(v) for k, v in real.items()},
+            "synthesised": {k: float(v) for k, v in synthesised.items()}}
+
+
 def run_synthesis(result: AnalysisResult, capture: Capture, options: SynthesisOptions,
                   progress: ProgressCallback, cancel: CancelToken) -> Motion:
     """Synthesise the motion between the two frames of ``options``; a worker task.
@@ -148,6 +208,8 @@ def run_synthesis(result: AnalysisResult, capture: Capture, options: SynthesisOp
     cancel.check()
     out = synthesize(model, conditions, settings, reference=(kin.times, kin.q),
                      output_times=kin.times[inside], progress=progress, cancel=cancel)
+    progress(0, 0, "pricing both motions")
+    compared = motion_values(out, conditions, kin, inside, cancel)
     motion = out.motion
     muscles = motion.muscles
     summary = out.summary()
@@ -167,4 +229,5 @@ def run_synthesis(result: AnalysisResult, capture: Capture, options: SynthesisOp
               "events": [f"{e.foot}:{e.kind}@{e.time:.3f}" for e in conditions.events],
               "notes": [str(n) for n in conditions.notes],
               "warnings": [str(w) for w in out.warnings],
+              "comparison": compared,
               "options": options.__dict__ | {"typed_events": list(options.typed_events)}})

@@ -105,8 +105,7 @@ def test_synthesise_between_two_frames_and_compare(qtbot, window, sample, tmp_pa
     assert window.workspace.currentWidget() is view
     times, _ = view.pelvis_curves[0][1].getData()
     np.testing.assert_allclose(times, motion.times, atol=1e-12)
-    assert view.criteria.rowCount() == 2 and not view.criteria.isHidden()
-    assert view.criteria.item(0, 0).text() == "torque"
+    check_value_table(view, motion, outcome.result)
     assert "synthesised" in window.scene.legend_label.text()
     assert "Synthesised" in panel.result_label.text()
     # USD with both motions, and the session file keeps the synthesised one
@@ -126,6 +125,86 @@ def test_synthesise_between_two_frames_and_compare(qtbot, window, sample, tmp_pa
     np.testing.assert_array_equal(back.comparison.q, motion.q)
     assert back.comparison.criteria == motion.criteria
     assert back.comparison.info["options"]["criterion"] == "torque"
+    assert back.comparison.info["comparison"] == motion.info["comparison"]
+    # reopened, the table shows the stored values (nothing is recomputed)
+    shown = table_texts(view)
+    window.session.set_comparison(None)
+    assert view.criteria.isHidden()
+    with qtbot.waitSignal(window.capture_opened, timeout=30_000):
+        window.session_actions.open_session(path)
+    assert table_texts(view) == shown
+
+
+def table_texts(view) -> list[list[str]]:
+    """The table's texts, one list per column: its header, then real, other, ratio."""
+    table = view.criteria
+    return [[table.horizontalHeaderItem(c).text()]
+            + [table.item(r, c).text() for r in range(table.rowCount())]
+            for c in range(table.columnCount())]
+
+
+def check_value_table(view, motion, result) -> None:
+    """The table prices both motions alike on the analysed frames between the two: the
+    criterion optimised first, the other three, S and the ZMP-inside fraction, and the
+    ratio. The real column is the analysis' kinematics priced by motion_criteria with the
+    feet down from the synthesis' events; the synthesised motion's torque on those 31
+    frames is within 10 % of the optimiser's value on its 10 samples (measured 2 %)."""
+    from musclemotion.core.synthesis.motion_criteria import (
+        contact_from_events,
+        motion_criteria,
+        stability_summary,
+    )
+    from musclemotion.core.synthesis.phases import GaitEvent
+    from musclemotion.core.zmp import default_feet
+
+    compared = motion.info["comparison"]
+    assert compared["criterion"] == "torque" and compared["frames"] == motion.n_frames
+    kin, model = result.kinematics, result.model
+    inside = (kin.times >= 1.3 - 1e-9) & (kin.times <= 1.6 + 1e-9)
+    times = kin.times[inside]
+    assert motion.info["events"] == ["right:off@1.405"]      # the sample's Foot Off
+    contact = contact_from_events(times, ("right", "left"), (True, True),
+                                  (GaitEvent(1.405, "right", "off"),))
+    # the floor omitted: the lowest sole point of the two postures, as the synthesis takes it
+    args = (model, times, kin.q[inside], kin.qd[inside], kin.qdd[inside], contact)
+    real = motion_criteria(*args, feet=default_feet(model))
+    S, fraction = stability_summary(*args, feet=default_feet(model))
+    for key, value in {**real, "S": S, "zmp_inside_fraction": fraction}.items():
+        np.testing.assert_allclose(compared["real"][key], value, rtol=1e-9, atol=1e-12)
+    synthesised = compared["synthesised"]
+    assert synthesised["torque"] == pytest.approx(compared["optimiser_value"], rel=0.1)
+    assert synthesised["S"] == pytest.approx(motion.info["S_after"], rel=0.5, abs=1.0)
+    columns = table_texts(view)
+    assert not view.criteria.isHidden() and len(columns) == 6
+    assert [c[0] for c in columns] == ["joint torques\n(optimised)", "muscle action",
+                                       "torque change", "muscle work", "stability S",
+                                       "ZMP inside"]
+    assert view.criteria.item(0, 0).font().bold() and not view.criteria.item(0, 1).font().bold()
+    assert columns[0][1:] == [f"{compared['real']['torque']:.4g}",
+                              f"{synthesised['torque']:.4g}",
+                              f"{synthesised['torque'] / compared['real']['torque']:.2f}"]
+    assert columns[5][1] == f"{100 * compared['real']['zmp_inside_fraction']:.0f} %"
+    assert view.criteria.verticalHeaderItem(1).text() == "synthesised"
+    assert "10 samples" in view.criteria.item(0, 0).toolTip()
+    assert "31 analysed frames 1.30-1.60 s" in view.criteria_note.text()
+
+
+def test_a_motion_without_priced_values_shows_its_own_criteria(qtbot, window) -> None:
+    """A synthesised motion from a session file of before the comparison values: its own
+    criteria, no real values, no ratio."""
+    from musclemotion.gui.motion import Motion
+
+    result = window.session.result
+    motion = Motion(name="synthesised", times=result.ik.times[:5], q=result.ik.q[:5],
+                    criteria={"torque": 12.5, "stability S, N m s": 0.0},
+                    source="synthesis, torque", info={})
+    window.session.set_comparison(motion)
+    view = window.compare_view
+    assert table_texts(view) == [["torque", "\u2013", "12.5", "\u2013"],
+                                 ["stability S, N m s", "\u2013", "0", "\u2013"]]
+    window.session.set_comparison(None)
+    assert view.criteria.isHidden()
+    assert view.criteria_note.isHidden()
 
 
 def test_cancel_a_synthesis_keeps_the_comparison(qtbot, window, monkeypatch) -> None:

@@ -7,10 +7,16 @@ model opened for comparison (an OpenSim IK result, for instance). Shown:
   dashed) and both paths seen from above;
 - any coordinate, generalised force or muscle the user picks by name, both motions in
   one colour per name;
-- the criterion values of both motions, where the synthesis provides them.
+- the criterion values of both motions, where the synthesis provides them: for a
+  synthesised motion, both motions priced alike on the analysed frames between the two
+  chosen ones (:func:`..synthesis_task.motion_values`) -- the criterion optimised, the
+  other three, S and the fraction of frames with the ZMP in the support area, and the
+  ratio synthesised / real.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 import pyqtgraph as pg
@@ -53,6 +59,16 @@ QUANTITIES = {
     "activation": ("Activations", ("activation",)),
 }
 PELVIS_AXES = ("forward", "lateral (left +)", "up")
+#: Columns of the comparison table: key in ``info["comparison"]``, label, unit.
+VALUE_COLUMNS = {
+    "muscle-action": ("muscle action", "s (activations squared, integrated)"),
+    "torque": ("joint torques", "N\u00b2 m\u00b2 s (squared torques, integrated)"),
+    "torque-change": ("torque change", "N\u00b2 m\u00b2 / s (squared rates, integrated)"),
+    "muscle-work": ("muscle work", "J (|force x speed|, integrated)"),
+    "S": ("stability S", "N m s (the paper's eq. 32: 0 when the ZMP never leaves "
+                         "the support area)"),
+    "zmp_inside_fraction": ("ZMP inside", "% of the frames with the ZMP in the support area"),
+}
 
 
 def curves_of(quantity: str, model, motion: Motion) -> dict:
@@ -110,9 +126,14 @@ class CompareView(QWidget):
         self.placeholder.setAlignment(Qt.AlignmentFlag.AlignCenter)
         self.placeholder.setWordWrap(True)
         self.stack.addWidget(self.placeholder)
+        page = QWidget()
+        page_layout = QVBoxLayout(page)
+        page_layout.setContentsMargins(0, 0, 0, 0)
+        self._build_value_table(page_layout)
         body = QSplitter(Qt.Orientation.Horizontal)
+        page_layout.addWidget(body, 1)
         scroll = QScrollArea()            # a small window scrolls rather than grows
-        scroll.setWidget(body)
+        scroll.setWidget(page)
         scroll.setWidgetResizable(True)
         scroll.setFrameShape(QScrollArea.Shape.NoFrame)
         self.stack.addWidget(scroll)
@@ -127,19 +148,6 @@ class CompareView(QWidget):
         column.addWidget(self.quantity_box)
         self.chooser = NameChooser(session, "compare", "names")
         column.addWidget(self.chooser, 1)
-        self.criteria = QTableWidget(0, 3)
-        self.criteria.setObjectName("compare_criteria")
-        self.criteria.setHorizontalHeaderLabels(["criterion", "real", "other"])
-        self.criteria.verticalHeader().setVisible(False)
-        self.criteria.setWordWrap(True)
-        self.criteria.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
-        header = self.criteria.horizontalHeader()
-        header.setSectionResizeMode(0, QHeaderView.ResizeMode.Stretch)
-        for column_index in (1, 2):
-            header.setSectionResizeMode(column_index, QHeaderView.ResizeMode.ResizeToContents)
-        self.criteria.setMaximumHeight(140)
-        self.criteria.setVisible(False)
-        column.addWidget(self.criteria)
         body.addWidget(left)
         self.cursors = TimeCursors(session)
         # one plot canvas: the pelvis' three positions along the top; below, the path
@@ -176,6 +184,23 @@ class CompareView(QWidget):
         session.comparison_changed.connect(self._refresh)
         session.selection_changed.connect(self._on_selection_changed)
         self._refresh()
+
+    def _build_value_table(self, layout: QVBoxLayout) -> None:
+        """The criteria of both motions: one column per value, rows real, other, ratio."""
+        self.criteria_note = QLabel()
+        self.criteria_note.setObjectName("compare_criteria_note")
+        self.criteria_note.setWordWrap(True)
+        self.criteria_note.setVisible(False)
+        layout.addWidget(self.criteria_note)
+        self.criteria = QTableWidget(3, 0)
+        self.criteria.setObjectName("compare_criteria")
+        self.criteria.setVerticalHeaderLabels(["real", "other", "ratio"])
+        self.criteria.setEditTriggers(QTableWidget.EditTrigger.NoEditTriggers)
+        self.criteria.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAsNeeded)
+        self.criteria.setVerticalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+        self.criteria.horizontalHeader().setSectionResizeMode(QHeaderView.ResizeMode.Stretch)
+        self.criteria.setVisible(False)
+        layout.addWidget(self.criteria)
 
     @staticmethod
     def _pair(plot: pg.PlotItem, color: str) -> tuple[pg.PlotDataItem, pg.PlotDataItem]:
@@ -237,17 +262,48 @@ class CompareView(QWidget):
             plot.setXRange(start - margin, end + margin, padding=0)
 
     def _draw_criteria(self) -> None:
-        real = self.real.criteria if self.real is not None else {}
-        other = self.other.criteria if self.other is not None else {}
-        names = list(dict.fromkeys([*real, *other]))
-        self.criteria.setRowCount(len(names))
-        self.criteria.setVisible(bool(names))
-        other_name = self.other.name if self.other is not None else "other"
-        self.criteria.setHorizontalHeaderLabels(["criterion", "real", other_name])
-        for row, name in enumerate(names):
-            for col, text in enumerate((name, _number(real.get(name)),
-                                        _number(other.get(name)))):
-                self.criteria.setItem(row, col, QTableWidgetItem(text))
+        other = self.other
+        compared = other.info.get("comparison") if other is not None else None
+        if isinstance(compared, dict) and isinstance(compared.get("real"), dict):
+            entries, note = value_columns(compared), value_note(compared)
+        else:
+            real = self.real.criteria if self.real is not None else {}
+            theirs = other.criteria if other is not None else {}
+            entries = [ValueColumn(name, "", real.get(name), theirs.get(name))
+                       for name in dict.fromkeys([*real, *theirs])]
+            note = ""
+        self.criteria_note.setText(note)
+        self.criteria_note.setVisible(bool(note))
+        table = self.criteria
+        table.setColumnCount(len(entries))
+        table.setVisible(bool(entries))
+        other_name = other.name if other is not None else "other"
+        table.setVerticalHeaderLabels(["real", other_name, "ratio"])
+        table.verticalHeaderItem(2).setToolTip(f"{other_name} / real")
+        for col, e in enumerate(entries):
+            head = QTableWidgetItem(e.label.replace(" (", "\n("))
+            head.setToolTip(e.tooltip)
+            table.setHorizontalHeaderItem(col, head)
+            texts = (_number(e.real, e.percent), _number(e.other, e.percent),
+                     _ratio(e.other, e.real))
+            for row, text in enumerate(texts):
+                item = QTableWidgetItem(text)
+                item.setToolTip(e.tooltip)
+                item.setTextAlignment(Qt.AlignmentFlag.AlignCenter)
+                if e.optimised:
+                    font = item.font()
+                    font.setBold(True)
+                    item.setFont(font)
+                table.setItem(row, col, item)
+            if e.optimised:
+                font = head.font()
+                font.setBold(True)
+                head.setFont(font)
+        table.resizeRowsToContents()
+        header = table.horizontalHeader()
+        height = (header.sizeHint().height() + 2 * table.frameWidth()
+                  + sum(table.rowHeight(r) for r in range(table.rowCount())))
+        table.setFixedHeight(height if entries else 0)
 
     def quantity(self) -> str:
         return self.quantity_box.currentData()
@@ -312,7 +368,54 @@ class CompareView(QWidget):
         return self.graphics.ci
 
 
-def _number(value) -> str:
-    if value is None:
+class ValueColumn(NamedTuple):
+    """One column of the comparison table: a value of both motions."""
+
+    label: str
+    tooltip: str
+    real: float | None
+    other: float | None
+    optimised: bool = False
+    percent: bool = False
+
+
+def value_columns(compared: dict) -> list[ValueColumn]:
+    """The comparison table's columns from a synthesised motion's ``info["comparison"]``,
+    the criterion optimised first."""
+    real, synthesised = compared.get("real", {}), compared.get("synthesised", {})
+    chosen = compared.get("criterion")
+    keys = [k for k in VALUE_COLUMNS if k in real or k in synthesised]
+    keys.sort(key=lambda k: k != chosen)
+    columns = []
+    for key in keys:
+        label, unit = VALUE_COLUMNS[key]
+        tip = unit
+        if key == chosen:
+            label = f"{label} (optimised)"
+            if compared.get("optimiser_value") is not None:
+                tip += (f"; on the optimiser's {compared.get('optimiser_samples', 0)} "
+                        f"samples: {_number(compared['optimiser_value'])}")
+        columns.append(ValueColumn(label, tip, real.get(key), synthesised.get(key),
+                                   key == chosen, key == "zmp_inside_fraction"))
+    return columns
+
+
+def value_note(compared: dict) -> str:
+    """What the table's values are of."""
+    return (f"Both motions priced alike on the {compared.get('frames', 0)} analysed frames "
+            f"{compared.get('start_s', 0):.2f}-{compared.get('end_s', 0):.2f} s (the ground "
+            "reaction shared between the feet down by the paper's rule); bold: the "
+            "criterion optimised.")
+
+
+def _number(value, percent: bool = False) -> str:
+    if value is None or not np.isfinite(value):
         return "\u2013"
-    return f"{value:.4g}"
+    return f"{100 * value:.0f} %" if percent else f"{value:.4g}"
+
+
+def _ratio(value, reference) -> str:
+    if value is None or reference is None or not np.isfinite(value) \
+            or not np.isfinite(reference) or abs(reference) < 1e-12:
+        return "\u2013"
+    return f"{value / reference:.2f}"
