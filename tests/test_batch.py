@@ -323,3 +323,124 @@ def test_bad_studies_are_one_line_errors(tmp_path, capsys):
                  "2:1"]) == 2
     assert "does not end after it starts" in capsys.readouterr().err
 
+
+
+SYNTH = ["--synthesis-criterion", "torque", "--harmonics", "1", "--samples", "7",
+         "--max-iterations", "5", "--no-stabilise"]
+
+
+def test_batch_synthesize(tmp_path, capsys):
+    """``--synthesize`` on a table of the sample capture: the synthesis files and columns
+    of the trial without pairs of its own; a row whose pair ends after the capture (3.5 s)
+    is recorded as a failed synthesis while its analysis stays; a re-run (on two worker
+    processes) skips the first trial and tries the second again."""
+    from musclemotion.io.models import load_model
+    from musclemotion.io.storage import read_storage
+
+    shutil.copy(sample_capture_path(), tmp_path / "sample_walk.c3d")
+    table = tmp_path / "study.csv"
+    table.write_text(
+        "trial,capture,settings,synthesize_from,synthesize_to\n"
+        "walk,sample_walk.c3d,start=1.3; end=1.7; muscles=no,,\n"
+        "late,sample_walk.c3d,start=1.3; end=1.7; muscles=no,3.0,9\n", encoding="utf-8")
+    out = tmp_path / "out"
+    args = ["batch", str(table), "--out", str(out), "--synthesize", "1.35:1.6", *SYNTH,
+            "--quiet"]
+    assert main([*args, "--workers", "1"]) == 1
+    assert "late: 1 synthesis(es) failed" in capsys.readouterr().err
+    rows = _rows(out)
+    walk, late = rows["walk"], rows["late"]
+    assert walk["status"] == "ok" and walk["synthesis_status"] == "ok", walk
+    assert (walk["synthesis"], walk["synthesis_criterion"]) == ("1.35:1.6", "torque")
+    assert float(walk["synthesis_criterion_value"]) > 0
+    assert float(walk["synthesis_seconds"]) > 0
+    assert 0 <= float(walk["synthesis_zmp_inside_fraction"]) <= 1
+    folder = out / "walk" / "synthesis_1.35_1.6"
+    for f in ("synthesized.mot", "inverse_dynamics.sto", "zmp.sto", "summary.json"):
+        assert (folder / f).is_file(), f
+    motion = read_storage(folder / "synthesized.mot")
+    assert motion.labels == load_model("default").coordinate_names
+    assert motion.time[0] == pytest.approx(1.35) and motion.time[-1] == pytest.approx(1.6)
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["trial"] == "walk" and summary["settings"]["harmonics"] == 1
+
+    assert late["status"] == "ok" and late["synthesis_status"] == "failed"
+    assert "not a range within the capture (0 to 3.5 s)" in late["synthesis_message"]
+    assert int(late["frames"]) == 41
+    assert (out / "late" / "kinematics.mot").is_file()
+    assert "not a range" in (out / "late" / "synthesis_3_9" / "error.txt").read_text()
+    assert not (out / "late" / HASH_FILE).exists()  # tried again next time
+
+    stamp = (folder / "synthesized.mot").stat().st_mtime_ns
+    assert main([*args, "--workers", "2"]) == 1
+    again = _rows(out)
+    assert again["walk"]["status"] == "unchanged"
+    assert again["walk"]["synthesis_criterion_value"] == walk["synthesis_criterion_value"]
+    assert (folder / "synthesized.mot").stat().st_mtime_ns == stamp
+    assert (again["late"]["status"], again["late"]["synthesis_status"]) == ("ok", "failed")
+
+
+def test_study_table_synthesis_columns(tmp_path):
+    """Pairs as ';' lists, the row's criterion and harmonics over the command's, the
+    command's pairs for rows without; bad cells are the row's problem."""
+    from musclemotion.io.study import SynthesisRequest
+
+    table = tmp_path / "study.csv"
+    table.write_text(
+        "trial,capture,synthesize_from,synthesize_to,criterion,harmonics\n"
+        "two,a.c3d,0.5; 1.4,1.2;2.0,torque,2\n"
+        "default,a.c3d,,,,\n"
+        "uneven,a.c3d,0.5;1.4,1.2,,\n"
+        "backwards,a.c3d,1.2,0.5,,\n"
+        "pcsa,a.c3d,0.5,1.2,pcsa,\n"
+        "words,a.c3d,soon,later,,\n", encoding="utf-8")
+    given = SynthesisRequest(pairs=((1.0, 1.5),), samples=9)
+    trials = {t.name: t for t in read_study(table, synthesis=given)}
+    two = trials["two"].synthesis
+    assert two == SynthesisRequest(pairs=((0.5, 1.2), (1.4, 2.0)), criterion="torque",
+                                   harmonics=2, samples=9)
+    assert trials["default"].synthesis == given and trials["default"].problem is None
+    assert "synthesize_from has 2 time(s), synthesize_to 1" in trials["uneven"].problem
+    assert "does not end after it starts" in trials["backwards"].problem
+    assert "criterion=pcsa" in trials["pcsa"].problem  # the hint: that is the analysis'
+    assert "are not times in s" in trials["words"].problem
+    (tmp_path / "folder" / "t1").mkdir(parents=True)
+    (tmp_path / "folder" / "t1" / "walk.c3d").write_text("x")
+    assert [t.synthesis for t in read_study(tmp_path / "folder", synthesis=given)] == [given]
+
+
+def test_trial_hash_follows_the_synthesis(tmp_path):
+    """Pairs and their settings are in the hash; without pairs it is the analysis' own."""
+    from musclemotion.io.study import SynthesisRequest
+
+    capture = tmp_path / "a.c3d"
+    shutil.copy(sample_capture_path(), capture)
+    plain = trial_hash(Trial(name="a", capture=capture))
+    unused = SynthesisRequest(harmonics=1)  # no pairs: nothing to synthesise
+    assert trial_hash(Trial(name="a", capture=capture, synthesis=unused)) == plain
+    one = SynthesisRequest(pairs=((1.0, 1.5),))
+    hashes = {trial_hash(Trial(name="a", capture=capture, synthesis=s))
+              for s in (one, SynthesisRequest(pairs=((1.0, 1.6),)),
+                        SynthesisRequest(pairs=((1.0, 1.5),), harmonics=1),
+                        SynthesisRequest(pairs=((1.0, 1.5),), criterion="torque"))}
+    assert len(hashes) == 4 and plain not in hashes
+
+
+def test_dask_cluster_synthesises(tmp_path):
+    """The same trial function on a Dask cluster (loopback, threads) runs the synthesis."""
+    from musclemotion.io.study import SynthesisRequest
+
+    distributed = pytest.importorskip("dask.distributed")
+    capture = tmp_path / "sample_walk.c3d"
+    shutil.copy(sample_capture_path(), capture)
+    request = SynthesisRequest(pairs=((1.35, 1.6),), criterion="torque", harmonics=1,
+                               samples=7, max_iterations=5, stabilise=False)
+    trial = Trial(name="walk", capture=capture, synthesis=request,
+                  settings=TrialSettings(start_s=1.3, end_s=1.7, muscles=False))
+    with distributed.LocalCluster(processes=False, n_workers=1, threads_per_worker=1,
+                                  host="127.0.0.1", protocol="tcp://",
+                                  dashboard_address=None) as cluster:
+        run = run_study([trial], tmp_path / "out", scheduler=cluster.scheduler_address)
+    row = run.rows[0]
+    assert (row["status"], row["synthesis_status"]) == ("ok", "ok"), row
+    assert (tmp_path / "out" / "walk" / "synthesis_1.35_1.6" / "synthesized.mot").is_file()

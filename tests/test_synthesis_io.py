@@ -1,0 +1,129 @@
+"""The Qt-free, command-line-free synthesis entry: io.synthesis_inputs and
+io.synthesis_results on the bundled sample (``sample_walk.c3d``: 100 Hz, 3.5 s, with gait
+events; right foot off at 1.405 s, right strike at 1.825 s).
+
+One small synthesis (torque, 1 harmonic, 7 samples, 5 iterations, no stabilisation) is
+shared by the writer's tests: it takes about half a second.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from musclemotion.core.errors import DataMismatchError, InputFileError
+from musclemotion.io.storage import Table, read_storage, write_storage
+from musclemotion.io.synthesis_inputs import load_synthesis_inputs
+from musclemotion.io.synthesis_results import SYNTHESIS_FILES, write_synthesis
+from musclemotion.sample_data import sample_capture_path
+
+T_FROM, T_TO = 1.35, 1.6
+SMALL = {"criterion": "torque", "harmonics": 1, "samples": 7, "max_iterations": 5,
+         "stabilise": False}
+
+
+@pytest.fixture(scope="module")
+def inputs():
+    return load_synthesis_inputs(sample_capture_path(), T_FROM, T_TO)
+
+
+@pytest.fixture(scope="module")
+def result(inputs):
+    from musclemotion.core.synthesis import SynthesisSettings, synthesize
+
+    return synthesize(inputs.model, inputs.boundary, SynthesisSettings(**SMALL),
+                      reference=inputs.reference, output_times=inputs.frames)
+
+
+def test_inputs_from_a_marker_capture(inputs):
+    """Postures by IK around the two times, the capture's frames between them, and the
+    capture's own events (the right foot leaves the ground at 1.405 s)."""
+    boundary = inputs.boundary
+    assert boundary.start.time == pytest.approx(T_FROM, abs=1e-9)
+    assert boundary.end.time == pytest.approx(T_TO, abs=1e-9)
+    np.testing.assert_allclose(inputs.frames, np.arange(135, 161) / 100, atol=1e-9)
+    times, q = inputs.reference
+    assert times[0] < T_FROM - 0.2 and times[-1] > T_TO + 0.2  # fitted beyond both ends
+    assert q.shape == (times.size, inputs.model.n_coordinates)
+    assert inputs.events_origin == "the capture's events"
+    assert [(e.foot, e.kind) for e in boundary.events] == [("right", "off")]
+    assert boundary.events[0].time == pytest.approx(1.405, abs=1e-6)
+    assert inputs.notes[0].startswith("postures by inverse kinematics of")
+    assert boundary.notes[0] == "contact events: the capture's events"
+    assert inputs.clock == 0.0 and inputs.warnings == ()
+
+
+def test_given_events_replace_the_captures(tmp_path):
+    given = load_synthesis_inputs(sample_capture_path(), T_FROM, T_TO,
+                                  events=["right:off@1.42"], accelerations="zero")
+    assert given.events_origin == "given on the command line"
+    assert [(e.foot, e.kind, round(e.time, 3)) for e in given.boundary.events] == [
+        ("right", "off", 1.42)]
+    assert not given.boundary.start.qdd.any() and not given.boundary.end.qdd.any()
+
+
+def test_inputs_from_a_coordinates_file(inputs, tmp_path):
+    """A .mot of some of the model's coordinates: the others are held at 0 and named in
+    the warnings; no events, plates or loads."""
+    model = inputs.model
+    times, q = inputs.reference
+    keep = [i for i, c in enumerate(model.coordinates) if not c.name.startswith("arm")]
+    assert 0 < len(keep) < model.n_coordinates
+    path = tmp_path / "ik.mot"
+    rotational = tuple(model.coordinates[i].kind == "rotational" for i in keep)
+    write_storage(path, Table(times, tuple(model.coordinate_names[i] for i in keep),
+                              q[:, keep], angular=rotational), in_degrees=True)
+    read = load_synthesis_inputs(path, T_FROM, T_TO, model=model)
+    assert read.events_origin == "none (no events, plates or loads)"
+    assert len(read.warnings) == 1 and "held at 0" in read.warnings[0]
+    assert all(model.coordinates[i].name in read.warnings[0]
+               for i in range(model.n_coordinates) if i not in keep)
+    # the postures of the IK they came from (filtered at 6 Hz once more), 0 elsewhere
+    for state, fitted in ((read.boundary.start, inputs.boundary.start),
+                          (read.boundary.end, inputs.boundary.end)):
+        np.testing.assert_allclose(state.q[keep], fitted.q[keep], atol=np.deg2rad(0.5))
+        assert not state.q[[i for i in range(model.n_coordinates) if i not in keep]].any()
+
+
+def test_input_errors_name_the_file(tmp_path):
+    with pytest.raises(InputFileError, match="no such file"):
+        load_synthesis_inputs(tmp_path / "none.c3d", 1.0, 1.2)
+    with pytest.raises(DataMismatchError, match=r"not a range within the capture \(0 to 3.5"):
+        load_synthesis_inputs(sample_capture_path(), 1.0, 9.0)
+    with pytest.raises(InputFileError, match="ExternalLoads file goes with a TRC"):
+        load_synthesis_inputs(sample_capture_path(), 1.0, 1.2,
+                              external_loads=tmp_path / "loads.xml")
+    mot = tmp_path / "q.mot"
+    mot.write_text("x\nendheader\ntime\tpelvis_tx\n0\t0\n1\t0\n")
+    with pytest.raises(InputFileError, match="not a coordinates file"):
+        load_synthesis_inputs(mot, 0.2, 0.8, grf=tmp_path / "grf.mot")
+
+
+def test_write_synthesis(result, inputs, tmp_path):
+    """Every file, OpenSim's layout of synthesized.mot (degrees, every coordinate), times
+    on the capture's clock, the summary with the extra entries, no temporary files left."""
+    out = tmp_path / "deep" / "out"
+    clock = 10.0
+    written = write_synthesis(result, out, clock,
+                              {"trial": "t", "value": np.float64(2.5), "array": np.arange(2)})
+    names = [p.name for p in written]
+    assert set(SYNTHESIS_FILES) <= set(names) and names[-1] == "summary.json"
+    assert sorted(p.name for p in out.iterdir()) == sorted(names)  # nothing half-written
+    motion = read_storage(out / "synthesized.mot")
+    assert motion.in_degrees
+    assert motion.labels == inputs.model.coordinate_names
+    np.testing.assert_allclose(motion.time, inputs.frames + clock, atol=1e-8)
+    np.testing.assert_allclose(motion.data, result.motion.q, atol=1e-6)
+    zmp = read_storage(out / "zmp.sto")
+    assert zmp.labels[:4] == ("zmp_x", "zmp_y", "zmp_z", "inside_support")
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["time_offset_s"] == clock and summary["criterion"] == "torque"
+    assert summary["value"] == 2.5 and summary["array"] == [0, 1] and summary["trial"] == "t"
+
+    before = (out / "summary.json").read_text()
+    with pytest.raises(TypeError):  # a failure while writing leaves the previous file
+        write_synthesis(result, out, clock, {"bad": {1j: 2}})
+    assert (out / "summary.json").read_text() == before
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]
