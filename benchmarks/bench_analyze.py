@@ -17,13 +17,13 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import importlib.util
-import os
 import sys
 import time
 import tracemalloc
 from pathlib import Path
 
 import numpy as np
+from bench_common import REFERENCE, best_of
 
 from musclemotion.core.pipeline import AnalysisSettings, analyze
 from musclemotion.io.capture_reader import read_capture
@@ -31,8 +31,6 @@ from musclemotion.io.opensim_setup import read_ik_setup, read_so_setup
 from musclemotion.io.osim_model import read_actuators, read_osim
 
 HERE = Path(__file__).resolve().parent
-REFERENCE = Path(os.environ.get("MUSCLEMOTION_REFERENCE",
-                                HERE.parent.parent / "shared" / "reference"))
 
 
 def _load(name: str):
@@ -75,15 +73,6 @@ def repeated(capture, factor: int):
             torque=None if load.torque is None else np.concatenate([load.torque] * factor)))
     return dataclasses.replace(capture, markers=markers, external_loads=tuple(loads),
                                force_plates=())
-
-
-def best_of(fn, repeat: int):
-    times, result = [], None
-    for _ in range(repeat):
-        start = time.perf_counter()
-        result = fn()
-        times.append(time.perf_counter() - start)
-    return min(times), result
 
 
 def main(argv=None) -> int:

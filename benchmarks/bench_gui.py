@@ -193,21 +193,10 @@ def run(args: argparse.Namespace) -> None:
           f"{first_plot / 1.0:.2f} of it)")
 
     # --- 2. playback at 1x ------------------------------------------------------------
-    frames_seen: list[int] = []
-    window.session.frame_changed.connect(frames_seen.append)
-    view = window.scene.view
-    paints_before = view.paint_count if view is not None else 0
-    window.session.set_frame(0)
-    frames_seen.clear()
     window.playback.set_speed(1.0)
-    window.playback.play()
-    t0 = time.perf_counter()
-    pump_until(app, lambda: time.perf_counter() - t0 >= args.play
-               or not window.playback.playing, args.play + 5)
-    elapsed = time.perf_counter() - t0
-    window.playback.pause()
+    elapsed, frames_seen, redraws = play_for(app, window, args.play)
     shown = len(frames_seen) / elapsed
-    redraws = ((view.paint_count - paints_before) / elapsed) if view is not None else 0.0
+    view = window.scene.view
     advanced = sum(np.diff(frames_seen) % capture.n_frames) if len(frames_seen) > 1 else 0
     print(f"playback 1x for {elapsed:.2f} s: {shown:.1f} frames shown per second "
           f"(capture rate {capture.rate_hz:g} Hz: {shown / capture.rate_hz:.2f} of it; "
@@ -234,6 +223,25 @@ def run(args: argparse.Namespace) -> None:
           f"({n / elapsed / capture.rate_hz:.2f} x the capture rate)")
     analysis_stages(app, window, args, scratch)
     window.close()
+
+
+def play_for(app, window, seconds: float) -> tuple[float, list[int], float]:
+    """Play from frame 0 at the current speed for ``seconds`` (or until playback stops);
+    returns (elapsed s, the frames shown in order, 3D redraws per second)."""
+    frames_seen: list[int] = []
+    window.session.frame_changed.connect(frames_seen.append)
+    view = window.scene.view
+    paints_before = view.paint_count if view is not None else 0
+    window.session.set_frame(0)
+    frames_seen.clear()
+    window.playback.play()
+    t0 = time.perf_counter()
+    pump_until(app, lambda: time.perf_counter() - t0 >= seconds
+               or not window.playback.playing, seconds + 5)
+    elapsed = time.perf_counter() - t0
+    window.playback.pause()
+    redraws = ((view.paint_count - paints_before) / elapsed) if view is not None else 0.0
+    return elapsed, frames_seen, redraws
 
 
 class LoopGaps:
@@ -292,21 +300,9 @@ def analysis_stages(app, window, args, scratch: Path) -> None:
           f"{elapsed:.2f} s after Analyse (stages, s: {stages}); event loop's longest "
           f"pause {1000 * longest:.0f} ms")
     capture = window.session.capture
-    view = window.scene.view
-    frames_seen: list[int] = []
-    window.session.frame_changed.connect(frames_seen.append)
-    paints_before = view.paint_count if view is not None else 0
     window.workspace.setCurrentIndex(0)
-    window.session.set_frame(0)
-    frames_seen.clear()
-    window.playback.play()
-    t0 = time.perf_counter()
-    pump_until(app, lambda: time.perf_counter() - t0 >= args.play
-               or not window.playback.playing, args.play + 5)
-    elapsed = time.perf_counter() - t0
-    window.playback.pause()
+    elapsed, frames_seen, redraws = play_for(app, window, args.play)
     shown = len(frames_seen) / elapsed
-    redraws = ((view.paint_count - paints_before) / elapsed) if view is not None else 0.0
     layers = window.scene.layers
     drawn = f"{window.session.analysis.display.muscles.shape[1] // 2} muscle segments" \
         if layers is not None else "no 3D view"

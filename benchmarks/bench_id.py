@@ -15,15 +15,12 @@ times longer (the trial repeated). Reads ``../shared/reference`` (or
 from __future__ import annotations
 
 import argparse
-import os
-import shutil
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
-from opensim_quiet import quiet_in
+from bench_common import REFERENCE, best_of, opensim_or_none, run_tool, trial_copy
 
 from musclemotion.core.dynamics import newton_euler
 from musclemotion.core.external_loads import body_wrenches
@@ -32,8 +29,6 @@ from musclemotion.io.external_loads import read_external_loads
 from musclemotion.io.osim_model import read_osim
 from musclemotion.io.storage import read_storage
 
-REPO = Path(__file__).resolve().parent.parent
-REFERENCE = Path(os.environ.get("MUSCLEMOTION_REFERENCE", REPO.parent / "shared" / "reference"))
 NEEDED = ("subject01_simbody.osim", "subject01_walk1_grf.mot", "subject01_walk1_grf.xml",
           "setup_ID.xml")
 
@@ -41,35 +36,14 @@ NEEDED = ("subject01_simbody.osim", "subject01_walk1_grf.mot", "subject01_walk1_
 def run_opensim(folder: Path):
     """Time OpenSim's ID tool (model loading included) on a temporary copy; returns
     (seconds, output table) or None without the opensim package."""
-    try:
-        import opensim as osim
-    except ImportError:
+    osim = opensim_or_none()
+    if osim is None:
         return None
-    osim.Logger.setLevelString("error")
-    with tempfile.TemporaryDirectory(prefix="bench_id_") as tmp:
-        tmp = Path(tmp)
-        for name in NEEDED:
-            shutil.copy(folder / name, tmp / name)
-        (tmp / "ResultsIK").mkdir()
-        shutil.copy(folder / "opensim_4.6" / "ik.mot", tmp / "ResultsIK" / "subject01_walk1_ik.mot")
-        with quiet_in(tmp):
-            start = time.perf_counter()
-            tool = osim.InverseDynamicsTool(str(tmp / "setup_ID.xml"))
-            tool.run()
-            seconds = time.perf_counter() - start
+    with trial_copy(folder, NEEDED, "bench_id_") as tmp:
+        seconds, tool = run_tool(tmp, lambda: osim.InverseDynamicsTool(str(tmp / "setup_ID.xml")))
         output = tmp / tool.getResultsDir() / tool.getOutputGenForceFileName()
         out = read_storage(output, angular=())
     return seconds, out
-
-
-def _best(fn, repeat):
-    times = []
-    result = None
-    for _ in range(repeat):
-        start = time.perf_counter()
-        result = fn()
-        times.append(time.perf_counter() - start)
-    return min(times), result
 
 
 def run_ours(folder: Path, repeat: int):
@@ -81,9 +55,9 @@ def run_ours(folder: Path, repeat: int):
     read_s = time.perf_counter() - start
     q = np.column_stack([ik.column(n) for n in model.coordinate_names])
 
-    t_kin, kin = _best(lambda: coordinate_kinematics(ik.time, q, 6.0, (0.0, 2.5)), repeat)
-    t_loads, applied = _best(lambda: body_wrenches(model, kin.q, kin.times, loads), repeat)
-    t_ne, ne = _best(lambda: newton_euler(model, kin.q, kin.qd, kin.qdd, applied.wrench),
+    t_kin, kin = best_of(lambda: coordinate_kinematics(ik.time, q, 6.0, (0.0, 2.5)), repeat)
+    t_loads, applied = best_of(lambda: body_wrenches(model, kin.q, kin.times, loads), repeat)
+    t_ne, ne = best_of(lambda: newton_euler(model, kin.q, kin.qd, kin.qdd, applied.wrench),
                      repeat)
     return dict(model=model, kin=kin, applied=applied, ne=ne, read=read_s, kin_s=t_kin,
                 loads_s=t_loads, ne_s=t_ne)
@@ -95,7 +69,7 @@ def scaling(ours, repeat: int):
     for factor in (1, 10, 100):
         q, qd, qdd = (np.tile(a, (factor, 1)) for a in (kin.q, kin.qd, kin.qdd))
         ext = np.tile(applied.wrench, (factor, 1, 1))
-        seconds, _ = _best(lambda q=q, qd=qd, qdd=qdd, ext=ext:
+        seconds, _ = best_of(lambda q=q, qd=qd, qdd=qdd, ext=ext:
                            newton_euler(model, q, qd, qdd, ext), max(1, repeat // factor))
         rows.append((factor, q.shape[0], seconds))
     return rows

@@ -15,15 +15,11 @@ trial repeated back and forth so that it stays continuous). Reads ``../shared/re
 from __future__ import annotations
 
 import argparse
-import os
-import shutil
 import sys
-import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
-from opensim_quiet import quiet_in
+from bench_common import REFERENCE, best_of, opensim_or_none, run_tool, trial_copy
 
 from musclemotion.core.ik import solve_ik
 from musclemotion.io.opensim_setup import read_ik_setup
@@ -31,42 +27,22 @@ from musclemotion.io.osim_model import read_osim
 from musclemotion.io.storage import read_storage
 from musclemotion.io.trc import read_trc
 
-REPO = Path(__file__).resolve().parent.parent
-REFERENCE = Path(os.environ.get("MUSCLEMOTION_REFERENCE", REPO.parent / "shared" / "reference"))
 NEEDED = ("subject01_simbody.osim", "subject01_walk1.trc", "setup_IK.xml")
 
 
 def run_opensim(folder: Path):
     """Time OpenSim's IK tool (model loading included) on a temporary copy; returns
     (seconds, coordinates table, marker-error table) or None without opensim."""
-    try:
-        import opensim as osim
-    except ImportError:
+    osim = opensim_or_none()
+    if osim is None:
         return None
-    osim.Logger.setLevelString("error")
-    with tempfile.TemporaryDirectory(prefix="bench_ik_") as tmp:
-        tmp = Path(tmp)
-        for name in NEEDED:
-            shutil.copy(folder / name, tmp / name)
-        (tmp / "ResultsIK").mkdir()
-        with quiet_in(tmp):
-            start = time.perf_counter()
-            tool = osim.InverseKinematicsTool(str(tmp / "setup_IK.xml"))
-            tool.run()
-            seconds = time.perf_counter() - start
+    with trial_copy(folder, NEEDED, "bench_ik_", ik_result=False) as tmp:
+        seconds, tool = run_tool(tmp,
+                                 lambda: osim.InverseKinematicsTool(str(tmp / "setup_IK.xml")))
         motion = read_storage(tmp / tool.getOutputMotionFileName())
         errors = next(tmp.rglob("*_ik_marker_errors.sto"), None)
         errors = read_storage(errors, angular=()) if errors is not None else None
     return seconds, motion, errors
-
-
-def _best(fn, repeat):
-    times, result = [], None
-    for _ in range(repeat):
-        start = time.perf_counter()
-        result = fn()
-        times.append(time.perf_counter() - start)
-    return min(times), result
 
 
 def run_ours(folder: Path, repeat: int):
@@ -81,7 +57,7 @@ def run_ours(folder: Path, repeat: int):
                           times=capture.times[keep], marker_weights=setup.marker_weights,
                           coordinate_tasks=setup.coordinate_tasks, accuracy=setup.accuracy)
         return model, capture, setup, result
-    return _best(once, repeat)
+    return best_of(once, repeat)
 
 
 def longer(model, capture, setup, factor: int, repeat: int) -> float:
@@ -97,7 +73,7 @@ def longer(model, capture, setup, factor: int, repeat: int) -> float:
         return solve_ik(model, capture.marker_labels, markers, times=times,
                         marker_weights=setup.marker_weights,
                         coordinate_tasks=setup.coordinate_tasks, accuracy=setup.accuracy)
-    return _best(once, repeat)[0]
+    return best_of(once, repeat)[0]
 
 
 def compare(model, result, motion) -> float:

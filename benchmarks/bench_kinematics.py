@@ -18,34 +18,15 @@ Needs ../shared/reference; the OpenSim column is skipped without the ``opensim``
 from __future__ import annotations
 
 import argparse
-import time
-from pathlib import Path
 
 import numpy as np
+from bench_common import REFERENCE, best_of
 
 from musclemotion.core import kinematics as K
 from musclemotion.io.osim_model import read_osim
+from musclemotion.io.storage import read_storage
 
-REFERENCE = Path(__file__).resolve().parents[1].parent / "shared" / "reference"
 MODELS = {"gait2392": "gait2392_walk", "gait2354": "gait2354_walk"}
-
-
-def _read_sto(path: Path):
-    lines = path.read_text().splitlines()
-    end = next(i for i, line in enumerate(lines) if line.strip().lower() == "endheader")
-    labels = [c.strip() for c in lines[end + 1].split("\t")]
-    data = np.array([[float(v) for v in line.split()] for line in lines[end + 2:]
-                     if line.strip()])
-    return labels, data
-
-
-def _best(function, repeat: int) -> float:
-    best = np.inf
-    for _ in range(repeat):
-        start = time.perf_counter()
-        function()
-        best = min(best, time.perf_counter() - start)
-    return best
 
 
 def main() -> int:
@@ -59,11 +40,9 @@ def main() -> int:
         return 1
     model_path = folder / "subject01_simbody.osim"
     model = read_osim(model_path)
-    labels, ik = _read_sto(folder / "opensim_4.6" / "ik.mot")
-    q = ik[:, [labels.index(n) for n in model.coordinate_names]]
-    rotational = np.array([c.kind == "rotational" for c in model.coordinates])
-    q[:, rotational] = np.deg2rad(q[:, rotational])
-    q = K.full_coordinates(model, q)
+    rotational = {c.name for c in model.coordinates if c.kind == "rotational"}
+    ik = read_storage(folder / "opensim_4.6" / "ik.mot", angular=rotational)
+    q = K.full_coordinates(model, np.column_stack([ik.column(n) for n in model.coordinate_names]))
     n_frames = q.shape[0]
 
     def ours():
@@ -78,9 +57,9 @@ def main() -> int:
     def ours_one_pass():
         K.body_transforms_and_jacobians(model, q)
 
-    t_ours = _best(ours, args.repeat)
-    t_jac = _best(ours_jacobians, args.repeat)
-    t_both = _best(ours_one_pass, args.repeat)
+    t_ours = best_of(ours, args.repeat)[0]
+    t_jac = best_of(ours_jacobians, args.repeat)[0]
+    t_both = best_of(ours_one_pass, args.repeat)[0]
     print(f"{args.model} subject01, {n_frames} frames, {len(model.bodies) - 1} bodies, "
           f"{len(model.markers)} markers, {model.n_coordinates} coordinates")
     print(f"musclemotion FK (poses, markers, COM):      {t_ours * 1e3:8.2f} ms")
@@ -109,7 +88,7 @@ def main() -> int:
                 marker.getLocationInGround(state)
             om.calcMassCenterPosition(state)
 
-    t_theirs = _best(theirs, args.repeat)
+    t_theirs = best_of(theirs, args.repeat)[0]
     print(f"OpenSim 4.6 (Python bindings), frame loop:  {t_theirs * 1e3:8.2f} ms")
     print(f"ratio OpenSim / musclemotion:               {t_theirs / t_ours:8.1f}x")
     return 0

@@ -17,14 +17,13 @@ ratios and the largest differences from OpenSim's output. Reads ``../shared/refe
 from __future__ import annotations
 
 import argparse
-import os
-import shutil
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+from bench_common import REFERENCE, best_of, opensim_or_none, quiet, run_tool, trial_copy
 
 from musclemotion.cli.cmd_muscle_analysis import read_coordinates
 from musclemotion.cli.main import main as cli_main
@@ -34,8 +33,6 @@ from musclemotion.core.muscle_geometry import muscle_geometry, path_table
 from musclemotion.io.osim_model import read_osim
 from musclemotion.io.storage import read_storage
 
-REPO = Path(__file__).resolve().parent.parent
-REFERENCE = Path(os.environ.get("MUSCLEMOTION_REFERENCE", REPO.parent / "shared" / "reference"))
 COORDS = ("hip_flexion_r", "hip_adduction_r", "hip_rotation_r", "knee_angle_r", "ankle_angle_r")
 SETUP = """<?xml version="1.0" encoding="UTF-8" ?>
 <OpenSimDocument Version="40000">
@@ -71,44 +68,15 @@ SETUP = """<?xml version="1.0" encoding="UTF-8" ?>
 """
 
 
-class _Quiet:
-    """Silence OpenSim's output on file descriptor 1 (its model summary)."""
-
-    def __enter__(self):
-        sys.stdout.flush()
-        self.saved = os.dup(1)
-        self.null = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(self.null, 1)
-
-    def __exit__(self, *exc):
-        os.dup2(self.saved, 1)
-        os.close(self.saved)
-        os.close(self.null)
-
-
 def run_opensim_tool(folder: Path):
     """Time OpenSim's AnalyzeTool on setup_MA (model loading included); returns
     (seconds, length table, {coordinate: moment-arm table}) or None without opensim."""
-    try:
-        import opensim as osim
-    except ImportError:
+    osim = opensim_or_none()
+    if osim is None:
         return None
-    osim.Logger.setLevelString("error")
-    with tempfile.TemporaryDirectory(prefix="bench_ma_") as tmp:
-        tmp = Path(tmp)
-        shutil.copy(folder / "subject01_simbody.osim", tmp / "subject01_simbody.osim")
-        (tmp / "ResultsIK").mkdir()
-        shutil.copy(folder / "opensim_4.6" / "ik.mot", tmp / "ResultsIK" / "subject01_walk1_ik.mot")
+    with trial_copy(folder, ["subject01_simbody.osim"], "bench_ma_") as tmp:
         (tmp / "setup_MA.xml").write_text(SETUP.format(coords=" ".join(COORDS)))
-        cwd = os.getcwd()
-        os.chdir(tmp)
-        try:
-            with _Quiet():
-                start = time.perf_counter()
-                osim.AnalyzeTool(str(tmp / "setup_MA.xml")).run()
-                seconds = time.perf_counter() - start
-        finally:
-            os.chdir(cwd)
+        seconds, _ = run_tool(tmp, lambda: osim.AnalyzeTool(str(tmp / "setup_MA.xml")))
         prefix = tmp / "ResultsMA" / "subject01_walk1_MuscleAnalysis_"
         lengths = read_storage(f"{prefix}Length.sto", angular=())
         arms = {c: read_storage(f"{prefix}MomentArm_{c}.sto", angular=()) for c in COORDS}
@@ -118,11 +86,10 @@ def run_opensim_tool(folder: Path):
 def run_opensim_loop(folder: Path, model, q_full):
     """Time an OpenSim API loop doing geometry only: set the coordinates, then each
     muscle's length and its moment arms about the 5 coordinates."""
-    try:
-        import opensim as osim
-    except ImportError:
+    osim = opensim_or_none()
+    if osim is None:
         return None
-    with _Quiet():
+    with quiet():
         om = osim.Model(str(folder / "subject01_simbody.osim"))
         state = om.initSystem()
     coords = om.getCoordinateSet()
@@ -142,15 +109,6 @@ def run_opensim_loop(folder: Path, model, q_full):
     return time.perf_counter() - start
 
 
-def _best(fn, repeat):
-    best, result = np.inf, None
-    for _ in range(repeat):
-        start = time.perf_counter()
-        result = fn()
-        best = min(best, time.perf_counter() - start)
-    return best, result
-
-
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("trial", nargs="?", default="gait2392_walk")
@@ -166,13 +124,13 @@ def main(argv=None) -> int:
     table = path_table(model)
     n_frames = len(kin.times)
 
-    ours, geo = _best(lambda: muscle_geometry(model, kin.q, table=table), args.repeat)
-    cold, _ = _best(lambda: muscle_geometry(model, kin.q), 1)
+    ours, geo = best_of(lambda: muscle_geometry(model, kin.q, table=table), args.repeat)
+    cold, _ = best_of(lambda: muscle_geometry(model, kin.q), 1)
     with tempfile.TemporaryDirectory(prefix="bench_ma_ours_") as tmp:
         command = ["muscle-analysis", str(folder / "subject01_simbody.osim"),
                    str(folder / "opensim_4.6" / "ik.mot"), "--out", tmp, "--lowpass", "6"]
-        with _Quiet():
-            end_to_end, _ = _best(lambda: cli_main(command), 3)
+        with quiet():
+            end_to_end, _ = best_of(lambda: cli_main(command), 3)
 
     print(f"{args.trial}: {len(model.muscles)} muscles, {model.n_coordinates} coordinates, "
           f"{n_frames} frames")

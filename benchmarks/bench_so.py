@@ -18,17 +18,14 @@ repeated). Nothing is written outside a temporary folder.
 from __future__ import annotations
 
 import argparse
-import os
 import re
-import shutil
 import sys
-import tempfile
 import time
 import tracemalloc
 from pathlib import Path
 
 import numpy as np
-from opensim_quiet import quiet_in
+from bench_common import REFERENCE, best_of, opensim_or_none, run_tool, trial_copy
 
 from musclemotion.core.dynamics import newton_euler
 from musclemotion.core.external_loads import body_wrenches
@@ -40,43 +37,21 @@ from musclemotion.io.opensim_setup import read_so_setup
 from musclemotion.io.osim_model import read_actuators, read_osim
 from musclemotion.io.storage import read_storage
 
-REPO = Path(__file__).resolve().parent.parent
-REFERENCE = Path(os.environ.get("MUSCLEMOTION_REFERENCE", REPO.parent / "shared" / "reference"))
-
 
 def run_opensim(folder: Path):
     """Time OpenSim's AnalyzeTool + StaticOptimization (model loading included) on a
     temporary copy; returns (seconds, forces table) or None without the package."""
-    try:
-        import opensim as osim
-    except ImportError:
+    osim = opensim_or_none()
+    if osim is None:
         return None
-    osim.Logger.setLevelString("error")
-    with tempfile.TemporaryDirectory(prefix="bench_so_") as tmp:
-        tmp = Path(tmp)
-        for path in folder.iterdir():
-            if path.is_file() and path.suffix in (".osim", ".xml", ".mot"):
-                shutil.copy(path, tmp / path.name)
-        (tmp / "ResultsIK").mkdir()
-        shutil.copy(folder / "opensim_4.6" / "ik.mot", tmp / "ResultsIK" / "subject01_walk1_ik.mot")
-        with quiet_in(tmp):
-            start = time.perf_counter()
-            tool = osim.AnalyzeTool(str(tmp / "setup_SO.xml"))
-            tool.run()
-            seconds = time.perf_counter() - start
+    names = [p.name for p in folder.iterdir()
+             if p.is_file() and p.suffix in (".osim", ".xml", ".mot")]
+    with trial_copy(folder, names, "bench_so_") as tmp:
+        seconds, tool = run_tool(tmp, lambda: osim.AnalyzeTool(str(tmp / "setup_SO.xml")))
         results = tmp / tool.getResultsDir()
         forces = next(p for p in results.iterdir() if re.search(r"_force\.sto$", p.name))
         table = read_storage(forces, angular=())
     return seconds, table
-
-
-def _best(fn, repeat):
-    times, result = [], None
-    for _ in range(repeat):
-        start = time.perf_counter()
-        result = fn()
-        times.append(time.perf_counter() - start)
-    return min(times), result
 
 
 def run_ours(folder: Path, repeat: int) -> dict:
@@ -90,20 +65,20 @@ def run_ours(folder: Path, repeat: int) -> dict:
     out = dict(model=model, setup=setup, actuators=actuators, read=time.perf_counter() - start)
     q = np.column_stack([ik.column(n) for n in model.coordinate_names])
     steps = {}
-    steps["filter+derivatives"], kin = _best(lambda: coordinate_kinematics(
+    steps["filter+derivatives"], kin = best_of(lambda: coordinate_kinematics(
         ik.time, q, setup.lowpass_cutoff_frequency, setup.time_range), repeat)
-    steps["external loads"], applied = _best(
+    steps["external loads"], applied = best_of(
         lambda: body_wrenches(model, kin.q, kin.times, loads), repeat)
-    steps["inverse dynamics"], ne = _best(
+    steps["inverse dynamics"], ne = best_of(
         lambda: newton_euler(model, kin.q, kin.qd, kin.qdd, applied.wrench), repeat)
     table = path_table(model)
-    steps["muscle paths"], geo = _best(
+    steps["muscle paths"], geo = best_of(
         lambda: muscle_geometry(model, kin.q, kin.qd, table=table), repeat)
-    steps["static optimisation"], res = _best(lambda: muscle_forces(
+    steps["static optimisation"], res = best_of(lambda: muscle_forces(
         model, kin.q, kin.qd, ne.tau, criterion="activation",
         exponent=setup.activation_exponent, actuators=actuators, geometry=geo,
         times=kin.times), repeat)
-    out["paper_s"], out["paper"] = _best(lambda: muscle_forces(
+    out["paper_s"], out["paper"] = best_of(lambda: muscle_forces(
         model, kin.q, kin.qd, ne.tau, criterion="pcsa", actuators=actuators, geometry=geo),
         repeat)
     out.update(kin=kin, tau=ne.tau, geo=geo, result=res, steps=steps)
@@ -140,7 +115,7 @@ def scaling(ours: dict, repeat: int):
                                  exponent=ours["setup"].activation_exponent,
                                  actuators=ours["actuators"])
 
-        seconds, _ = _best(run, max(1, repeat // (10 * factor)))
+        seconds, _ = best_of(run, max(1, repeat // (10 * factor)))
         tracemalloc.start()
         run()
         peak = tracemalloc.get_traced_memory()[1]

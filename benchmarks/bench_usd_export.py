@@ -18,11 +18,11 @@ import time
 from pathlib import Path
 
 import numpy as np
+from bench_common import REFERENCE
 
 from musclemotion.io.usd_export import GroundReaction, SkeletonMotion, write_usd
 from musclemotion.io.usd_mesh import segments_to_children
 
-REFERENCE = Path(__file__).resolve().parents[1].parent / "shared" / "reference"
 MODEL = REFERENCE / "gait2392_walk" / "subject01_simbody.osim"
 IK = REFERENCE / "gait2392_walk" / "opensim_4.6" / "ik.mot"
 

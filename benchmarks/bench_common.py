@@ -1,0 +1,93 @@
+"""What the benchmarks share: the reference folder, best-of timing, and running OpenSim's
+tools quietly on a temporary copy of a trial (benchmarks only)."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Iterable, Iterator
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+REFERENCE = Path(os.environ.get("MUSCLEMOTION_REFERENCE", REPO.parent / "shared" / "reference"))
+IK_RESULT = Path("ResultsIK") / "subject01_walk1_ik.mot"
+"""Where the trials' setups look for the IK result (OpenSim's own, ``opensim_4.6/ik.mot``)."""
+
+
+def best_of(fn: Callable, repeat: int):
+    """Run ``fn`` ``repeat`` times; (the shortest wall time in s, the last result)."""
+    best, result = float("inf"), None
+    for _ in range(max(1, repeat)):
+        start = time.perf_counter()
+        result = fn()
+        best = min(best, time.perf_counter() - start)
+    return best, result
+
+
+def opensim_or_none():
+    """The ``opensim`` package with its logger set to errors, or None where it is not
+    installed (the benchmarks then time ours alone)."""
+    try:
+        import opensim
+    except ImportError:
+        return None
+    opensim.Logger.setLevelString("error")
+    return opensim
+
+
+@contextlib.contextmanager
+def quiet() -> Iterator[None]:
+    """Point file descriptor 1 at /dev/null: OpenSim prints model summaries and per-frame
+    reports there, even with its logger set to errors."""
+    sys.stdout.flush()
+    saved, null = os.dup(1), os.open(os.devnull, os.O_WRONLY)
+    os.dup2(null, 1)
+    try:
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(null)
+
+
+@contextlib.contextmanager
+def quiet_in(folder: Path) -> Iterator[None]:
+    """:func:`quiet`, in ``folder`` as the working directory (OpenSim's tools open files
+    relative to it)."""
+    cwd = os.getcwd()
+    os.chdir(folder)
+    try:
+        with quiet():
+            yield
+    finally:
+        os.chdir(cwd)
+
+
+@contextlib.contextmanager
+def trial_copy(folder: Path, names: Iterable[str], prefix: str, *,
+               ik_result: bool = True) -> Iterator[Path]:
+    """A temporary folder with copies of ``folder``'s files ``names``, an empty
+    ``ResultsIK`` and, with ``ik_result``, OpenSim's IK result in it as the setups name it;
+    removed afterwards."""
+    with tempfile.TemporaryDirectory(prefix=prefix) as tmp:
+        tmp = Path(tmp)
+        for name in names:
+            shutil.copy(folder / name, tmp / name)
+        (tmp / "ResultsIK").mkdir()
+        if ik_result:
+            shutil.copy(folder / "opensim_4.6" / "ik.mot", tmp / IK_RESULT)
+        yield tmp
+
+
+def run_tool(folder: Path, make_tool: Callable):
+    """Build an OpenSim tool with ``make_tool()`` and run it quietly in ``folder``; returns
+    (wall time in s, model loading included, the tool)."""
+    with quiet_in(folder):
+        start = time.perf_counter()
+        tool = make_tool()
+        tool.run()
+        return time.perf_counter() - start, tool
