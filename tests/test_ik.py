@@ -5,6 +5,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from model_fixtures import (
+    X,
+    Y,
+    Z,
+    free_axes,
+    ground,
+    rotation_axis,
+    translation,
+    translation_axis,
+)
 from scipy.optimize import least_squares
 
 from musclemotion.core import kinematics
@@ -18,25 +28,8 @@ from musclemotion.core.model import (
     CoordinateCoupler,
     Joint,
     Marker,
-    TransformAxis,
 )
 from musclemotion.core.progress import CancelToken
-
-X, Y, Z = np.eye(3)
-
-
-def _T(p=(0.0, 0.0, 0.0)):
-    t = np.eye(4)
-    t[:3, 3] = p
-    return t
-
-
-def _rot(c):
-    return TransformAxis("rotation", np.array(c[1]), (c[0],))
-
-
-def _trans(c):
-    return TransformAxis("translation", np.array(c[1]), (c[0],))
 
 
 def leg_model(knee_range=(-2.0, 0.1), clamped=True, ankle_locked=True) -> BodyModel:
@@ -47,21 +40,20 @@ def leg_model(knee_range=(-2.0, 0.1), clamped=True, ankle_locked=True) -> BodyMo
     """
     body = Body
     bodies = (
-        body("ground", 0.0, np.zeros(3), np.zeros((3, 3))),
+        ground(),
         body("pelvis", 10.0, np.zeros(3), np.eye(3) * 0.1),
         body("thigh", 8.0, np.array([0, -0.2, 0]), np.eye(3) * 0.1),
         body("shank", 3.0, np.array([0, -0.2, 0]), np.eye(3) * 0.05),
         body("foot", 1.0, np.array([0.05, 0, 0]), np.eye(3) * 0.01),
     )
     joints = (
-        Joint("ground_pelvis", "CustomJoint", 0, 1, _T(), _T(),
-              (_rot((0, X)), _rot((1, Y)), _rot((2, Z)),
-               _trans((3, X)), _trans((4, Y)), _trans((5, Z)))),
-        Joint("hip", "CustomJoint", 1, 2, _T((0, -0.05, 0.1)), _T(),
-              (_rot((6, X)), _rot((7, Y)), _rot((8, Z)))),
-        Joint("knee", "CustomJoint", 2, 3, _T((0, -0.4, 0)), _T(),
-              (_rot((9, Z)), _trans((10, Y)))),
-        Joint("ankle", "CustomJoint", 3, 4, _T((0, -0.4, 0)), _T(), (_rot((11, Z)),)),
+        Joint("ground_pelvis", "CustomJoint", 0, 1, translation(), translation(), free_axes(0)),
+        Joint("hip", "CustomJoint", 1, 2, translation((0, -0.05, 0.1)), translation(),
+              (rotation_axis(6, X), rotation_axis(7, Y), rotation_axis(8, Z))),
+        Joint("knee", "CustomJoint", 2, 3, translation((0, -0.4, 0)), translation(),
+              (rotation_axis(9, Z), translation_axis(10, Y))),
+        Joint("ankle", "CustomJoint", 3, 4, translation((0, -0.4, 0)), translation(),
+              (rotation_axis(11, Z),)),
     )
     big = (-np.inf, np.inf)
     coords = (

@@ -8,6 +8,7 @@ import shutil
 
 import numpy as np
 import pytest
+from model_fixtures import X, Y, Z, free_axes, ground, translation
 
 from musclemotion.core import kinematics
 from musclemotion.core.capture import AxisConvention, Capture
@@ -36,29 +37,20 @@ from musclemotion.core.scaling import (
     scale_subject,
 )
 
-X, Y, Z = np.eye(3)
-
-
-def _T(p=(0.0, 0.0, 0.0)):
-    t = np.eye(4)
-    t[:3, 3] = p
-    return t
-
 
 def two_segment_model() -> BodyModel:
     """ground -> pelvis (free) -> thigh (pin about Z, with a knee-like translation
     function along Y of the parent) and a straight two-point muscle, a cylinder wrap."""
     bodies = (
-        Body("ground", 0.0, np.zeros(3), np.zeros((3, 3))),
+        ground(),
         Body("pelvis", 10.0, np.array([0.0, 0.05, 0.0]), np.diag([0.1, 0.08, 0.09])),
         Body("thigh", 8.0, np.array([0.0, -0.2, 0.0]), np.diag([0.12, 0.02, 0.12])),
     )
-    rot = [TransformAxis("rotation", a, (i,)) for i, a in enumerate((X, Y, Z))]
-    tra = [TransformAxis("translation", a, (i + 3,)) for i, a in enumerate((X, Y, Z))]
     slide = SimmSpline([-2.0, 0.0, 2.0], [0.01, 0.0, 0.01])
     joints = (
-        Joint("free", "CustomJoint", 0, 1, _T(), _T(), tuple(rot + tra)),
-        Joint("hip", "CustomJoint", 1, 2, _T((0.0, -0.1, 0.08)), _T((0.0, 0.02, 0.0)),
+        Joint("free", "CustomJoint", 0, 1, translation(), translation(), free_axes(0)),
+        Joint("hip", "CustomJoint", 1, 2, translation((0.0, -0.1, 0.08)),
+              translation((0.0, 0.02, 0.0)),
               (TransformAxis("rotation", Z, (6,)),
                TransformAxis("translation", Y, (6,), slide),
                TransformAxis("translation", X, (7,), LinearFunction(1.0, 0.0)))),
@@ -84,7 +76,7 @@ def two_segment_model() -> BodyModel:
                        moving_coordinates=(6, None, 6))
     muscle = Muscle("mus", "Thelen2003", 1000.0, 0.1, 0.2, 0.0, 10.0,
                     MusclePath((PathPoint("m1", 1, np.array([0.02, -0.05, 0.05])), moving)))
-    wrap = WrapObject("cyl", 2, "cylinder", _T((0.0, -0.1, 0.0)),
+    wrap = WrapObject("cyl", 2, "cylinder", translation((0.0, -0.1, 0.0)),
                       {"radius": 0.04, "length": 0.2})
     return BodyModel("two", bodies, joints, coords, markers, (muscle,), (wrap,), couplers)
 

@@ -25,7 +25,7 @@ import time
 
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
+from model_fixtures import LEG_BODIES, LEG_PARENTS, walking_world
 
 from musclemotion.io.usd_export import SkeletonMotion, write_usd
 from musclemotion.io.usd_mesh import segments_to_children
@@ -110,38 +110,13 @@ def run_blender(path, fps: float, frames) -> tuple[dict, float]:
     return json.loads(lines[-1][len("BLENDER-JSON "):]), elapsed
 
 
-# A two-legged tree with closed-form transforms (as in test_usd_export.py).
-BODIES = ("ground", "pelvis", "femur_r", "tibia_r", "femur_l", "tibia_l")
-PARENTS = (-1, 0, 1, 2, 1, 4)
-OFFSETS = {1: (0.0, 0.0, 0.0), 2: (-0.07, -0.07, 0.08), 3: (0.0, -0.40, 0.0),
-           4: (-0.07, -0.07, -0.08), 5: (0.0, -0.40, 0.0)}
+# The two-legged tree of closed-form transforms that test_usd_export.py also uses.
+BODIES, PARENTS = LEG_BODIES, LEG_PARENTS
 RATE = 60.0
 
 
-def _rigid(rot, trans):
-    xf = np.zeros(rot.shape[:-2] + (4, 4))
-    xf[..., :3, :3] = rot
-    xf[..., :3, 3] = trans
-    xf[..., 3, 3] = 1.0
-    return xf
-
-
 def make_world(n_frames: int = 90, phase: float = 0.0) -> np.ndarray:
-    t = np.arange(n_frames) / RATE + phase
-    world = np.zeros((n_frames, len(BODIES), 4, 4))
-    world[:, 0] = np.eye(4)
-    rot = Rotation.from_rotvec(
-        np.stack([0.3 * np.sin(2 * t), 2.5 * np.sin(0.8 * t), 0.2 * np.cos(3 * t)], 1))
-    pos = np.stack([1.3 * t, 0.93 + 0.02 * np.sin(4 * t), 0.05 * np.sin(2 * t)], 1)
-    world[:, 1] = _rigid(rot.as_matrix(), pos)
-    angles = {2: 0.6 * np.sin(4 * t), 3: -0.7 * (1 + np.sin(4 * t)),
-              4: -0.6 * np.sin(4 * t), 5: -0.7 * (1 - np.sin(4 * t))}
-    for body in range(2, len(BODIES)):
-        rv = np.stack([0.1 * np.cos(t + body), 0.15 * np.sin(t), angles[body]], 1)
-        local = _rigid(Rotation.from_rotvec(rv).as_matrix(),
-                       np.broadcast_to(OFFSETS[body], (n_frames, 3)))
-        world[:, body] = world[:, PARENTS[body]] @ local
-    return world
+    return walking_world(n_frames, RATE, phase)
 
 
 def chain_motion(name: str = "real", phase: float = 0.0) -> SkeletonMotion:

@@ -13,6 +13,7 @@ import zipfile
 
 import numpy as np
 import pytest
+from model_fixtures import LEG_BODIES, LEG_OFFSETS, LEG_PARENTS, walking_world
 from pxr import Sdf, Usd, UsdGeom, UsdSkel, UsdUtils, UsdValidation
 from scipy.spatial.transform import Rotation
 
@@ -36,40 +37,13 @@ RATE = 60.0
 N_FRAMES = 90
 POS_TOL = 1e-4  # m, the issue's 0.1 mm
 ROT_TOL = 1e-5
-BODIES = ("ground", "pelvis", "femur_r", "tibia_r", "femur_l", "tibia_l")
-PARENTS = (-1, 0, 1, 2, 1, 4)
-OFFSETS = {  # child origin in the parent frame, m
-    1: (0.0, 0.0, 0.0), 2: (-0.07, -0.07, 0.08), 3: (0.0, -0.40, 0.0),
-    4: (-0.07, -0.07, -0.08), 5: (0.0, -0.40, 0.0),
-}
-
-
-def _rigid(rot: np.ndarray, trans: np.ndarray) -> np.ndarray:
-    xf = np.zeros(rot.shape[:-2] + (4, 4))
-    xf[..., :3, :3] = rot
-    xf[..., :3, 3] = trans
-    xf[..., 3, 3] = 1.0
-    return xf
+BODIES, PARENTS, OFFSETS = LEG_BODIES, LEG_PARENTS, LEG_OFFSETS
 
 
 def make_world(n_frames: int = N_FRAMES, phase: float = 0.0, rate: float = RATE) -> np.ndarray:
-    """World transforms (F, 6, 4, 4): a pelvis walking along X at 1.3 m/s that also turns
-    through large angles (beyond 90 degrees, to exercise quaternion signs), two legs."""
-    t = np.arange(n_frames) / rate + phase
-    world = np.zeros((n_frames, len(BODIES), 4, 4))
-    world[:, 0] = np.eye(4)
-    pelvis_rot = Rotation.from_rotvec(
-        np.stack([0.3 * np.sin(2 * t), 2.5 * np.sin(0.8 * t), 0.2 * np.cos(3 * t)], 1))
-    pelvis_pos = np.stack([1.3 * t, 0.93 + 0.02 * np.sin(4 * t), 0.05 * np.sin(2 * t)], 1)
-    world[:, 1] = _rigid(pelvis_rot.as_matrix(), pelvis_pos)
-    angles = {2: 0.6 * np.sin(4 * t), 3: -0.7 * (1 + np.sin(4 * t)),
-              4: -0.6 * np.sin(4 * t), 5: -0.7 * (1 - np.sin(4 * t))}
-    for body in range(2, len(BODIES)):
-        rv = np.stack([0.1 * np.cos(t + body), 0.15 * np.sin(t), angles[body]], 1)
-        local = _rigid(Rotation.from_rotvec(rv).as_matrix(),
-                       np.broadcast_to(OFFSETS[body], (n_frames, 3)))
-        world[:, body] = world[:, PARENTS[body]] @ local
-    return world
+    """The two-legged tree's world transforms (F, 6, 4, 4), see
+    :func:`model_fixtures.walking_world`."""
+    return walking_world(n_frames, rate, phase)
 
 
 def make_motion(name: str = "real", world: np.ndarray | None = None, **kwargs) -> SkeletonMotion:
