@@ -14,7 +14,6 @@ and 100 times longer (the trial repeated end to end).
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import importlib.util
 import sys
@@ -23,7 +22,7 @@ import tracemalloc
 from pathlib import Path
 
 import numpy as np
-from bench_common import REFERENCE, best_of
+from bench_common import REFERENCE, best_of, reference_missing, trial_parser
 
 from musclemotion.core.pipeline import AnalysisSettings, analyze
 from musclemotion.io.capture_reader import read_capture
@@ -76,14 +75,11 @@ def repeated(capture, factor: int):
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("trials", nargs="*", default=["gait2392_walk"])
-    parser.add_argument("--repeat", type=int, default=3)
+    parser = trial_parser(__doc__, repeat=3, trials=["gait2392_walk"])
     parser.add_argument("--longer", type=int, nargs="*", default=[10, 100])
     parser.add_argument("--no-opensim", action="store_true")
     args = parser.parse_args(argv)
-    if not REFERENCE.is_dir():
-        print(f"reference data not found at {REFERENCE}", file=sys.stderr)
+    if reference_missing():
         return 1
     runners = {name: _load(name) for name in ("bench_ik", "bench_id", "bench_so")}
     for trial in args.trials:

@@ -3,6 +3,7 @@ tools quietly on a temporary copy of a trial (benchmarks only)."""
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import os
 import shutil
@@ -16,6 +17,26 @@ REPO = Path(__file__).resolve().parent.parent
 REFERENCE = Path(os.environ.get("MUSCLEMOTION_REFERENCE", REPO.parent / "shared" / "reference"))
 IK_RESULT = Path("ResultsIK") / "subject01_walk1_ik.mot"
 """Where the trials' setups look for the IK result (OpenSim's own, ``opensim_4.6/ik.mot``)."""
+
+
+def trial_parser(doc: str, repeat: int,
+                 trials=("gait2392_walk", "gait2354_walk")) -> argparse.ArgumentParser:
+    """The command line the reference-trial benchmarks share: trial folders under
+    :data:`REFERENCE` and ``--repeat`` (runs of ours, best kept); ``doc``'s first line
+    describes it."""
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
+    parser.add_argument("trials", nargs="*", default=list(trials))
+    parser.add_argument("--repeat", type=int, default=repeat, help="runs of ours (best kept)")
+    return parser
+
+
+def reference_missing() -> bool:
+    """True, after saying so on stderr, where :data:`REFERENCE` is not there."""
+    if REFERENCE.is_dir():
+        return False
+    print(f"reference data not found at {REFERENCE} (set MUSCLEMOTION_REFERENCE)",
+          file=sys.stderr)
+    return True
 
 
 def best_of(fn: Callable, repeat: int):

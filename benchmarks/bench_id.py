@@ -14,13 +14,20 @@ times longer (the trial repeated). Reads ``../shared/reference`` (or
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
-from bench_common import REFERENCE, best_of, opensim_or_none, run_tool, trial_copy
+from bench_common import (
+    REFERENCE,
+    best_of,
+    opensim_or_none,
+    reference_missing,
+    run_tool,
+    trial_copy,
+    trial_parser,
+)
 
 from musclemotion.core.dynamics import newton_euler
 from musclemotion.core.external_loads import body_wrenches
@@ -76,12 +83,8 @@ def scaling(ours, repeat: int):
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("trials", nargs="*", default=["gait2392_walk", "gait2354_walk"])
-    parser.add_argument("--repeat", type=int, default=20, help="runs of ours (best kept)")
-    args = parser.parse_args(argv)
-    if not REFERENCE.is_dir():
-        print(f"reference data not found at {REFERENCE}", file=sys.stderr)
+    args = trial_parser(__doc__, repeat=20).parse_args(argv)
+    if reference_missing():
         return 2
     for trial in args.trials:
         folder = REFERENCE / trial

@@ -14,12 +14,11 @@ trial repeated back and forth so that it stays continuous). Reads ``../shared/re
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
 import numpy as np
-from bench_common import REFERENCE, best_of, opensim_or_none, run_tool, trial_copy
+from bench_common import REFERENCE, best_of, opensim_or_none, run_tool, trial_copy, trial_parser
 
 from musclemotion.core.ik import solve_ik
 from musclemotion.io.opensim_setup import read_ik_setup
@@ -93,9 +92,7 @@ def compare(model, result, motion) -> float:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("trials", nargs="*", default=["gait2392_walk", "gait2354_walk"])
-    parser.add_argument("--repeat", type=int, default=3)
+    parser = trial_parser(__doc__, repeat=3)
     parser.add_argument("--longer", type=int, nargs="*", default=[10, 100])
     args = parser.parse_args(argv)
     for trial in args.trials:

@@ -17,7 +17,6 @@ repeated). Nothing is written outside a temporary folder.
 
 from __future__ import annotations
 
-import argparse
 import re
 import sys
 import time
@@ -25,7 +24,15 @@ import tracemalloc
 from pathlib import Path
 
 import numpy as np
-from bench_common import REFERENCE, best_of, opensim_or_none, run_tool, trial_copy
+from bench_common import (
+    REFERENCE,
+    best_of,
+    opensim_or_none,
+    reference_missing,
+    run_tool,
+    trial_copy,
+    trial_parser,
+)
 
 from musclemotion.core.dynamics import newton_euler
 from musclemotion.core.external_loads import body_wrenches
@@ -125,13 +132,10 @@ def scaling(ours: dict, repeat: int):
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("trials", nargs="*", default=["gait2392_walk", "gait2354_walk"])
-    parser.add_argument("--repeat", type=int, default=10, help="runs of ours (best kept)")
+    parser = trial_parser(__doc__, repeat=10)
     parser.add_argument("--no-opensim", action="store_true", help="skip OpenSim's run")
     args = parser.parse_args(argv)
-    if not REFERENCE.is_dir():
-        print(f"reference data not found at {REFERENCE}", file=sys.stderr)
+    if reference_missing():
         return 2
     for trial in args.trials:
         folder = REFERENCE / trial
