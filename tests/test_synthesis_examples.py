@@ -46,13 +46,19 @@ def test_squat_muscle_action_lifts_the_heels(reference) -> None:
 
 def test_kick_stabilises_the_final_posture_and_shifts_the_body() -> None:
     """The final posture (on the left foot, the right leg forward) is unstable and is
-    adjusted until its ZMP is 1 cm inside the support foot; before lift-off the centre of
-    mass moves towards the support foot (0.5 cm measured with these settings)."""
+    adjusted until its ZMP is inside the support foot by the margin; the motion is then
+    stable at every sample; before lift-off the trunk bends towards the support leg and
+    the centre of mass moves towards the support foot fast enough that its capture point
+    is over that foot at lift-off (the anticipatory postural adjustment)."""
     report = _example("kick").run(**QUICK)
     assert report["end_posture_adjusted"]
     assert report["end_zmp_outside_before_m"] > 0.0
-    assert report["end_zmp_outside_after_m"] <= -0.0099
-    assert report["com_shift_to_support_at_lift_off_m"] > 0.002
+    assert report["end_zmp_outside_after_m"] <= -0.0049
+    assert report["zmp_inside_fraction"] == 1.0
+    assert report["trunk_bending_at_lift_off_deg"] < -1.0  # negative: to the left
+    assert report["com_shift_to_support_at_lift_off_m"] > 0.001
+    lo, hi = report["support_foot_width_at_lift_off_m"]
+    assert lo < report["capture_point_at_lift_off_m"] < hi
 
 
 def test_gait_half_cycle_on_the_adult_body(reference) -> None:

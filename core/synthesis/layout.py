@@ -24,7 +24,7 @@ The unknowns are the Fourier coefficients of the segments that have them; a coor
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -54,7 +54,11 @@ class Segment:
         ``("boundary", 0 or 1)`` (first or last posture) or ``("switch", j)`` (row j of the
         switch grid).
     coefficients : slice
-        Its Fourier coefficients in the unknown vector (empty when frozen).
+        Its unknowns in the unknown vector (empty when frozen): the 2M Fourier
+        coefficients, then the free boundary accelerations (``free_acceleration``).
+    free_acceleration : (bool, bool)
+        Whether the acceleration at the start / end is an unknown (an offset to the
+        boundary state's), rather than fixed by the boundary state.
     """
 
     coordinate: int
@@ -63,6 +67,7 @@ class Segment:
     start_source: tuple[str, int]
     end_source: tuple[str, int]
     coefficients: slice
+    free_acceleration: tuple[bool, bool] = (False, False)
 
 
 @dataclass
@@ -126,7 +131,8 @@ def _swing_intervals(phases: tuple[Phase, ...], k: int) -> list[tuple[float, flo
 
 
 def build_layout(model: BodyModel, chains: tuple[FootChain, ...], phases: tuple[Phase, ...],
-                 harmonics: int, frozen: tuple[int, ...] = ()) -> Layout:
+                 harmonics: int, frozen: tuple[int, ...] = (),
+                 free_accelerations: bool = False) -> Layout:
     """Segments for every free coordinate.
 
     Parameters
@@ -138,6 +144,12 @@ def build_layout(model: BodyModel, chains: tuple[FootChain, ...], phases: tuple[
         M, the number of harmonics of every segment.
     frozen : tuple of int
         Coordinates whose trajectories have no Fourier part (the quintic only).
+    free_accelerations : bool
+        The accelerations at the motion's two ends are unknowns of every coordinate that
+        is not frozen (the paper's boundary conditions are positions and velocities): a
+        body at rest may start to accelerate at once, its ZMP jumping to where the motion
+        needs it, as muscles do. A swing's ends at contact events keep the closed-chain
+        values, so the state stays continuous there.
 
     Raises
     ------
@@ -159,12 +171,17 @@ def build_layout(model: BodyModel, chains: tuple[FootChain, ...], phases: tuple[
             intervals = [(t0, tf)]
         unit = TRANSLATION_UNIT if model.coordinates[c].kind == "translational" else ANGLE_UNIT
         for a, b in intervals:
-            n = 0 if c in frozen else 2 * harmonics
             src_a = (BOUNDARY, 0) if a <= t0 else (SWITCH, switch_index[a])
             src_b = (BOUNDARY, 1) if b >= tf else (SWITCH, switch_index[b])
-            segments.append(Segment(c, a, b, src_a, src_b, slice(offset, offset + n)))
+            free = (bool(free_accelerations and c not in frozen and src_a[0] == BOUNDARY),
+                    bool(free_accelerations and c not in frozen and src_b[0] == BOUNDARY))
+            n = 0 if c in frozen else 2 * harmonics + sum(free)
+            segments.append(Segment(c, a, b, src_a, src_b, slice(offset, offset + n), free))
             if n:
-                scale.append(unit * np.concatenate([1.0 / m**2, 1.0 / m**2]))
+                # an acceleration unknown's unit: the first harmonic's acceleration
+                acc = unit * (2.0 * np.pi / (b - a)) ** 2
+                scale.append(np.concatenate([unit / m**2, unit / m**2,
+                                             np.full(sum(free), acc)]))
             offset += n
     layout = Layout(model, chains, phases, harmonics, tuple(segments), offset,
                     np.array(switch, dtype=float),
@@ -235,8 +252,15 @@ def make_grid(layout: Layout, times: np.ndarray) -> Grid:
     for seg in layout.segments:
         r = np.flatnonzero((times >= seg.start - 1e-12) & (times <= seg.end + 1e-12))
         rows.append(r)
-        bases.append(basis(seg.start, seg.end, layout.harmonics
-                           if seg.coefficients.stop > seg.coefficients.start else 0,
-                           times[r]))
+        fourier = seg.coefficients.stop - seg.coefficients.start > sum(seg.free_acceleration)
+        B = basis(seg.start, seg.end, layout.harmonics if fourier else 0, times[r])
+        if any(seg.free_acceleration):
+            # the Hermite functions of the end accelerations: zero value and rate at both
+            # ends, unit acceleration at their own end and none at the other
+            columns = [j for j, free in zip((2, 5), seg.free_acceleration, strict=True)
+                       if free]
+            B = replace(B, fourier=np.concatenate([B.fourier, B.hermite[..., columns]],
+                                                  axis=-1))
+        bases.append(B)
     return Grid(times, weights, rows, bases)
 

@@ -270,7 +270,7 @@ def _torque_change(times: np.ndarray, tau: np.ndarray) -> tuple[float, np.ndarra
 class StabilityConstraints:
     """The stabilisation as a constrained problem: per-sample ZMP distances and penalties.
 
-    For :func:`.optimise.run_stabilisation`: at each interior sample ``t`` the constraint
+    For :func:`.optimise.run_stabilisation`: at each sample ``t`` the constraint
     ``g_t(x) + margin <= 0`` (the smooth signed distance of the ZMP beyond the support
     polygon, :func:`.support.smooth_signed_distance`; zero stability value once it holds),
     and the penalties ``P(x)`` of the criterion stage, with exact-through-the-basis
@@ -287,7 +287,6 @@ class StabilityConstraints:
         self.scale = evaluator.layout.scale
         self.duration = evaluator.layout.end - evaluator.layout.start
         self.coords = moving_coordinates(evaluator, grid)
-        self.inner = np.arange(1, grid.times.size - 1)
         self.evaluations = 0
         self._cache: dict = {}
 

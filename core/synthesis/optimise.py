@@ -7,13 +7,14 @@ Stages, each a scipy BFGS minimisation with the gradients of :mod:`.gradient`:
    penalties alone are minimised, so that the criterion starts from a motion that exists;
 2. **criterion** (:mod:`.objective`): the chosen criterion plus penalties;
 3. **stability** (section 4.3): the optimal motion stabilised by minimising S, the
-   integral of the stability value (its smooth margin form, :mod:`.objective`) by BFGS
-   "again", stopping as soon as the ZMP is inside the support area at every sample. S is
-   a sum of hinges, zero on the stable set, and BFGS can stall on it before S vanishes;
-   then ``s = 0`` is imposed sample by sample, as constraints of an SLSQP problem that
-   stays near the motion found (:func:`run_stabilisation`; elastic slacks, weight
-   :data:`ELASTIC_WEIGHT`, keep the linearised constraints compatible, and a box of
-   :data:`TRUST_RADIUS` its steps sane), whose result is kept only where it is better.
+   integral of the stability value, stopping as soon as the ZMP is inside the support
+   area at every sample (:func:`run_stabilisation`). S is a sum of squared hinges (the
+   ZMP's excursion beyond a margin inside the support area), zero on the stable set:
+   written as a sum of squares it is minimised by Gauss-Newton steps in a trust region
+   (scipy's ``least_squares``), which drive each excursion to zero where BFGS on the
+   same sum stalls (measured on the kick: BFGS left the ZMP outside at 19 of 21 samples,
+   Gauss-Newton at none), together with the penalties and a small pull towards the
+   optimum so that the stable motion found is the one nearest it.
 
 Progress goes to ``progress(iteration, max_iterations, stage)``; a
 :class:`~musclemotion.core.progress.CancelToken` stops the optimiser at its next
@@ -27,24 +28,22 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import minimize
+from scipy.optimize import least_squares, minimize
 
 from ..errors import Cancelled
 from ..progress import CancelToken, ProgressCallback, no_progress
-from .objective import Objective, StabilityConstraints
+from .objective import STABILITY_PULL, Objective, StabilityConstraints
 
-__all__ = ["ELASTIC_WEIGHT", "STALL", "StageReport", "run_stabilisation", "run_stage"]
+__all__ = ["STALL", "StageReport", "run_stabilisation", "run_stage"]
 
 #: The criterion stage ends when five iterations improved the objective by less than
 #: this fraction of its starting value.
 STALL = 1e-3
 STALL_ITERATIONS = 5
-#: Weight of the elastic slacks of the stabilisation's constraints, per metre of ZMP
-#: excursion beyond the margin (in units of the normalised criterion).
-ELASTIC_WEIGHT = 1e3
-#: How far the stabilisation may move each coefficient from the optimum (optimiser
-#: units: 0.05 rad or 1 cm for a first harmonic), a box that keeps SLSQP's steps sane.
-TRUST_RADIUS = 10.0
+#: The stabilisation's excursions are counted in this unit, m.
+MARGIN_UNIT = 0.01
+#: Added under the square root of the penalties, so that its derivative stays finite.
+PENALTY_FLOOR = 1e-12
 
 
 @dataclass
@@ -154,21 +153,30 @@ def run_stage(objective: Objective, x0: np.ndarray, *, max_iterations: int = 100
 
 
 def run_stabilisation(constraints: StabilityConstraints, x_opt: np.ndarray, *,
-                      hessian: np.ndarray | None = None, max_iterations: int = 60,
+                      max_evaluations: int = 80, pull: float = STABILITY_PULL,
                       stop=None, progress: ProgressCallback = no_progress,
                       cancel: CancelToken | None = None) -> StageReport:
-    """Stabilise the motion (see the module docstring).
+    """Stabilise the motion: minimise S by Gauss-Newton (see the module docstring).
+
+    The residuals are, at every sample ``t`` (the two ends too: with free boundary
+    accelerations their ZMP moves with the unknowns), ``sqrt(w_t / T) (g_t + margin)_+ /
+    1 cm`` (the ZMP's excursion beyond the margin, :func:`.support.smooth_signed_distance`),
+    the square root of the penalties ``P``, and ``sqrt(pull) (x - x_opt)``; their Jacobian is
+    exact through the basis (:class:`.objective.StabilityConstraints`). scipy's
+    trust-region reflective least squares minimises their sum of squares.
 
     Parameters
     ----------
     constraints : StabilityConstraints
     x_opt : ndarray
         The optimal coefficients (optimiser units).
-    hessian : ndarray, optional
-        The criterion's Hessian at ``x_opt`` (normalised criterion, optimiser units);
-        default the identity times 1e-2.
+    max_evaluations : int
+        Residual evaluations at most.
+    pull : float
+        Weight of the pull towards ``x_opt``.
     stop : callable, optional
-        ``stop(x) -> bool``, checked after every iteration.
+        ``stop(x) -> bool``, checked at every Jacobian (an accepted iterate): ends the stage
+        once true.
 
     Raises
     ------
@@ -178,76 +186,59 @@ def run_stabilisation(constraints: StabilityConstraints, x_opt: np.ndarray, *,
     began = time.perf_counter()
     x_opt = np.asarray(x_opt, dtype=float)
     n = x_opt.size
-    B = 1e-2 * np.eye(n) if hessian is None else np.asarray(hessian, dtype=float)
     margin = constraints.margin
-    inner = constraints.inner
-    state = {"iterations": 0, "message": ""}
+    w = np.sqrt(constraints.grid.grid.weights / constraints.duration) / MARGIN_UNIT
+    root_pull = np.sqrt(pull)
+    state = {"iterations": 0, "message": "", "best": None}
+
+    def residuals(x):
+        e = constraints.evaluate(x)
+        excess = np.clip(e["g"] + margin, 0.0, None)
+        r = np.concatenate([w * excess, [np.sqrt(max(e["P"], 0.0) + PENALTY_FLOOR)],
+                            root_pull * (x - x_opt)])
+        value = float(r @ r)
+        if state["best"] is None or value < state["best"][0]:
+            state["best"] = (value, np.array(x, dtype=float))
+        return r
+
+    def jacobian(x):
+        state["iterations"] += 1
+        progress(state["iterations"], max_evaluations, "stability")
+        if cancel.cancelled:
+            raise Cancelled()
+        constraints.accept(x)
+        e = constraints.evaluate(x)
+        active = (e["g"] + margin > 0.0)[:, None]
+        root_p = np.sqrt(max(e["P"], 0.0) + PENALTY_FLOOR)
+        J = np.vstack([np.where(active, w[:, None] * e["dg"], 0.0),
+                       (e["dP"] / (2.0 * root_p))[None, :], root_pull * np.eye(n)])
+        if stop is not None and stop(np.asarray(x, dtype=float)):
+            state["message"] = "stopped: goal reached"
+            state["x"] = np.array(x, dtype=float)
+            raise _GoalReached()
+        return J
+
     start = constraints.evaluate(x_opt)
     constraints.accept(x_opt)
-
-    m = inner.size
-    rho = ELASTIC_WEIGHT
-
-    # variables v = (x, sigma): sigma >= 0 are elastic slacks, so the linearised
-    # constraints are always compatible; their weight drives them to zero
-    def objective(v):
-        x, sigma = v[:n], v[n:]
-        d = x - x_opt
-        return 0.5 * float(d @ B @ d) + constraints.evaluate(x)["P"] + rho * float(sigma.sum())
-
-    def gradient(v):
-        x = v[:n]
-        return np.concatenate([B @ (x - x_opt) + constraints.evaluate(x)["dP"],
-                               np.full(m, rho)])
-
-    def cons(v):
-        return v[n:] - (constraints.evaluate(v[:n])["g"][inner] + margin)
-
-    def cons_jac(v):
-        return np.concatenate([-constraints.evaluate(v[:n])["dg"][inner], np.eye(m)], axis=1)
-
-    def callback(intermediate_result):
-        state["iterations"] += 1
-        progress(state["iterations"], max_iterations, "stability")
-        x = np.asarray(intermediate_result.x, dtype=float)[:n]
-        if cancel.cancelled:
-            state["message"] = "cancelled"
-            raise StopIteration
-        constraints.accept(x)
-        state["x"] = x
-        if stop is not None and stop(x):
-            state["message"] = "stopped: goal reached"
-            raise StopIteration
-
     if n == 0 or (stop is not None and stop(x_opt)):
         return StageReport("stability", x_opt, float(np.max(start["g"])),
                            float(np.max(start["g"])), 0, 0, 0.0, "nothing to do")
     evaluations0 = constraints.evaluations
-    sigma0 = np.clip(start["g"][inner] + margin, 0.0, None)
-    bounds = [(v - TRUST_RADIUS, v + TRUST_RADIUS) for v in x_opt] + [(0.0, None)] * m
-    result = minimize(objective, np.concatenate([x_opt, sigma0]), jac=gradient,
-                      method="SLSQP", bounds=bounds,
-                      constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
-                      callback=callback,
-                      options={"maxiter": int(max_iterations), "ftol": 1e-10})
-    if state["message"] == "cancelled" or cancel.cancelled:
-        raise Cancelled()
-    result.x = np.asarray(result.x, dtype=float)[:n]
-    if state.get("x") is not None and not np.all(np.isfinite(result.x)):
-        result.x = state["x"]
-    # a result worse than the start (a failed step far from the stable set) is not taken
-    e_new, e_old = constraints.evaluate(result.x), constraints.evaluate(x_opt)
-    worse = (np.max(e_new["g"][inner]) > np.max(e_old["g"][inner])
-             or not np.isfinite(e_new["P"]) or e_new["P"] > e_old["P"] + 1.0)
-    if worse:
-        result.x = x_opt.copy()
-        state["message"] = (state["message"] or str(result.message)) + \
-            "; no improvement, the optimal motion kept"
-    x = np.asarray(result.x, dtype=float)
+    try:
+        result = least_squares(residuals, x_opt, jac=jacobian, method="trf",
+                               max_nfev=int(max_evaluations), xtol=1e-10, ftol=1e-10,
+                               gtol=1e-10)
+        x, message = np.asarray(result.x, dtype=float), str(result.message)
+    except _GoalReached:
+        x, message = state["x"], state["message"]
+    if state["best"] is not None and state["message"] != "stopped: goal reached":
+        x = state["best"][1]  # trf returns its last iterate; the best seen is as good
     end = constraints.evaluate(x)
-    return StageReport("stability", x, float(np.max(start["g"][inner])),
-                       float(np.max(end["g"][inner])), state["iterations"],
-                       constraints.evaluations - evaluations0, time.perf_counter() - began,
-                       state["message"] or str(result.message),
-                       {"max_zmp_distance_m": float(np.max(end["g"][inner])),
-                        "penalty": end["P"]})
+    return StageReport("stability", x, float(np.max(start["g"])), float(np.max(end["g"])),
+                       state["iterations"], constraints.evaluations - evaluations0,
+                       time.perf_counter() - began, message,
+                       {"max_zmp_distance_m": float(np.max(end["g"])), "penalty": end["P"]})
+
+
+class _GoalReached(Exception):
+    """Ends :func:`run_stabilisation` once its goal holds."""

@@ -41,9 +41,13 @@ from .contact import (
 )
 from .criteria import SampleModel
 from .phases import FootChain, trunk_coordinates
-from .support import signed_distance
+from .support import signed_distance, smooth_signed_distance
 
 __all__ = ["PostureAdjustment", "motion_stability", "posture_zmp", "stabilise_posture"]
+
+#: Central-difference step of the posture stabilisation's gradient (units of ``unit``:
+#: 1e-6 rad or 0.1 um); the closed-chain IK converges far below it.
+POSTURE_STEP = 1e-6
 
 
 
@@ -132,26 +136,56 @@ def stabilise_posture(samples: SampleModel, chains: tuple[FootChain, ...],
     unit = np.array([0.1 if model.coordinates[c].kind == "translational" else 1.0
                      for c in movable])
 
-    def pose(v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        q = state.q.copy()
-        q[movable] = state.q[movable] + v * unit
-        q2, res = closed_chain_positions(model, chains, q[None], targets)
-        r = closed_chain_rates(model, chains, q2, state.qd[None], state.qdd[None], targets,
-                               residual=res)
-        return q2[0], r.qd[0], r.qdd[0], res
+    def poses(V: np.ndarray):
+        """The postures of the changes ``V`` (B, k): q, qd, qdd (B, n) and the residual."""
+        B = V.shape[0]
+        q = np.repeat(state.q[None], B, axis=0)
+        q[:, movable] += V * unit
+        rows = np.zeros(B, dtype=int)
+        sub = targets.take(rows) if targets is not None else None
+        q2, res = closed_chain_positions(model, chains, q, sub)
+        r = closed_chain_rates(model, chains, q2, np.repeat(state.qd[None], B, axis=0),
+                               np.repeat(state.qdd[None], B, axis=0), sub, residual=res)
+        return q2, r.qd, r.qdd, res
 
-    def distance(v: np.ndarray) -> float:
-        q, qd, qdd, res = pose(v)
-        full = full_state(model, q[None], qd[None], qdd[None])
-        out = samples.evaluate(*full, np.array([contact], dtype=bool), muscles=False)
-        g, _ = signed_distance(out.zmp, out.sole, out.sole_down, samples.up)
-        pen = samples.penalty(full[0], out, res, np.array([contact]))[0]
-        return float(g[0]) + pen  # a pose the legs cannot reach counts as outside
+    def distances(V: np.ndarray) -> np.ndarray:
+        """Smooth signed ZMP distance (:func:`.support.smooth_signed_distance`, which
+        bounds the exact one from above and has a gradient everywhere) plus the
+        penalties, for each row of ``V`` (B,)."""
+        q, qd, qdd, res = poses(V)
+        down = np.repeat(np.array([contact], dtype=bool), V.shape[0], axis=0)
+        full = full_state(model, q, qd, qdd)
+        out = samples.evaluate(*full, down, muscles=False)
+        g = smooth_signed_distance(out.zmp, out.sole, out.sole @ samples.up,
+                                   down[:, samples._owner], samples.floor, samples.tolerance,
+                                   samples.up)
+        return g + samples.penalty(full[0], out, res, down)  # unreachable counts as out
+
+    cache: dict = {}
+
+    def linearised(v: np.ndarray) -> tuple[float, np.ndarray]:
+        """The distance at ``v`` and its central-difference gradient, all the postures
+        in one batch."""
+        key = v.tobytes()
+        if key not in cache:
+            k = v.size
+            steps = POSTURE_STEP * np.eye(k)
+            d = distances(np.vstack([v[None], v + steps, v - steps]))
+            cache.clear()
+            cache[key] = (float(d[0]), (d[1:k + 1] - d[k + 1:]) / (2.0 * POSTURE_STEP))
+        return cache[key]
 
     result = minimize(lambda v: float(v @ v), np.zeros(len(movable)),
                       jac=lambda v: 2.0 * v, method="SLSQP",
-                      constraints=[{"type": "ineq", "fun": lambda v: -margin - distance(v)}],
+                      constraints=[{"type": "ineq",
+                                    "fun": lambda v: -margin - linearised(v)[0],
+                                    "jac": lambda v: -linearised(v)[1]}],
                       options={"maxiter": max_iterations, "ftol": 1e-10})
+
+    def pose(v: np.ndarray):
+        q, qd, qdd, res = poses(v[None])
+        return q[0], qd[0], qdd[0], res
+
     q, qd, qdd, _ = pose(result.x)
     new = replace(state, q=q, qd=qd, qdd=qdd)
     g1, _, _ = posture_zmp(samples, chains, new, contact)

@@ -13,7 +13,8 @@
 5. minimises the criterion by BFGS (:mod:`.optimise`), from a Gauss-Newton estimate of the
    inverse Hessian where the criterion is a sum of squares;
 6. stabilises the optimal motion by minimising the integral of the stability value
-   (section 4.3) until the ZMP is inside the support area at every sample;
+   (section 4.3, by Gauss-Newton, :func:`.optimise.run_stabilisation`) until the ZMP is
+   inside the support area at every sample;
 7. analyses the result on the output times (:mod:`.result`).
 """
 
@@ -73,6 +74,11 @@ class SynthesisSettings:
     gauss_newton : bool
         Start BFGS from the Gauss-Newton inverse Hessian (the criteria that are sums of
         squares); else from the identity.
+    boundary_accelerations : {"free", "given"}
+        The paper's trajectories meet the boundary positions and velocities; "free" leaves
+        the accelerations at the two ends to the optimiser (unknowns of every coordinate
+        not frozen), "given" holds them at the boundary states' (the capture's filtered
+        accelerations, or zero for postures at rest).
     balance_weight : float
         Weight of the stability term in the criterion stage (:mod:`.objective`). The paper
         optimises the criterion alone and stabilises afterwards (0); from an optimum far
@@ -86,13 +92,14 @@ class SynthesisSettings:
     harmonics: int = 3
     samples: int = 26
     stabilise: bool = True
-    margin: float = 0.01
+    margin: float = 0.005
     max_iterations: int = 60
     gtol: float = 1e-4
     initial: str = "quintic"
     frozen: tuple[str, ...] | None = None
     gauss_newton: bool = True
     balance_weight: float = 0.1
+    boundary_accelerations: str = "free"
 
 
 def _frozen(model: BodyModel, settings: SynthesisSettings, chains) -> tuple[int, ...]:
@@ -172,8 +179,12 @@ def synthesize(model: BodyModel, boundary: BoundaryConditions,
                                 "outside the support area after stabilisation")
     cancel.check()
 
+    if settings.boundary_accelerations not in ("free", "given"):
+        raise ValueError("boundary_accelerations must be 'free' or 'given', not "
+                         f"{settings.boundary_accelerations!r}")
     layout = build_layout(model, chains, phases, settings.harmonics,
-                          _frozen(model, settings, chains))
+                          _frozen(model, settings, chains),
+                          free_accelerations=settings.boundary_accelerations == "free")
     evaluator = MotionEvaluator(layout, boundary, landing)
     grid = evaluator.grid(sample_times(boundary.start.time, boundary.end.time,
                                        settings.samples, layout.switch_times))
@@ -222,20 +233,13 @@ def synthesize(model: BodyModel, boundary: BoundaryConditions,
         def inside(xx) -> bool:
             return bool(grid_analysis(xx).stability.inside.all())
 
-        # the paper: BFGS on S (its smooth margin form), from the optimum
-        st = Objective(evaluator, samples, grid, stage="stability", anchor=x_opt,
-                       margin=settings.margin, cancel=cancel)
-        report = run_stage(st, x_opt, max_iterations=side, gtol=settings.gtol,
-                           stop=lambda ev: inside(ev.x), progress=progress, cancel=cancel)
+        # the paper: S minimised from the optimum (Gauss-Newton on its squared excursions)
+        constraints = StabilityConstraints(evaluator, samples, grid, margin=settings.margin,
+                                           cancel=cancel)
+        report = run_stabilisation(constraints, x_opt, max_evaluations=2 * side,
+                                   stop=inside, progress=progress, cancel=cancel)
         stages.append(report)
         x = report.x
-        if not inside(x):  # then S = 0 sample by sample, as constraints
-            constraints = StabilityConstraints(evaluator, samples, grid,
-                                               margin=settings.margin, cancel=cancel)
-            report = run_stabilisation(constraints, x, max_iterations=side, stop=inside,
-                                       progress=progress, cancel=cancel)
-            stages.append(report)
-            x = report.x
         after = grid_analysis(x)
         criterion_value = crit.evaluate(x, gradient=False).parts["criterion"]
     else:

@@ -110,9 +110,11 @@ class Basis:
         Sample times, s (inside the interval, ends included).
     hermite : ndarray, shape (4, T, 6)
         ``d^k q / d b`` for k = 0..3 (value, velocity, acceleration, jerk).
-    fourier : ndarray, shape (4, T, 2M)
+    fourier : ndarray, shape (4, T, 2M [+ k])
         ``d^k q / d c``: the Fourier functions with the polynomial's correction
-        (``F - H E``), so that they vanish, with their first two derivatives, at both ends.
+        (``F - H E``), so that they vanish, with their first two derivatives, at both ends
+        (and, where a layout frees the end accelerations, their Hermite functions after
+        them, :func:`.layout.make_grid`).
     """
 
     start: float
@@ -146,7 +148,7 @@ class Basis:
         """
         b = np.atleast_2d(np.asarray(b, dtype=float))
         out = np.einsum("dtj,kj->dtk", self.hermite[: order + 1], b)
-        if c is not None and self.harmonics:
+        if c is not None and self.fourier.shape[-1]:
             c = np.atleast_2d(np.asarray(c, dtype=float))
             out += np.einsum("dtj,kj->dtk", self.fourier[: order + 1], c)
         return out
