@@ -52,12 +52,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="contact events on the capture's clock, e.g. right:off@1.20 "
                         "left:strike@1.55 (default: the capture's events, force plates or "
                         "external loads)")
-    parser.add_argument("--accelerations", choices=("capture", "zero"), default="capture",
-                        help="boundary accelerations from the capture or zero (postures "
-                        "at rest)")
-    parser.add_argument("--initial", choices=("quintic", "motion"), default="quintic",
-                        help="start the optimiser from the quintics or from the captured "
-                        "motion between the frames (default quintic)")
+    parser.add_argument("--accelerations", choices=("free", "capture", "zero"),
+                        default="free",
+                        help="boundary accelerations left to the optimiser (default: the "
+                        "paper's trajectories meet positions and velocities), held at the "
+                        "capture's, or zero (postures at rest)")
+    parser.add_argument("--initial", choices=("auto", "quintic", "motion"), default="auto",
+                        help="start the optimiser from the quintics, from the captured "
+                        "motion between the frames, or from the better of the two by the "
+                        "criterion (default auto)")
     parser.add_argument("--no-stabilise", action="store_true",
                         help="skip the stabilisation of the postures and the motion")
     parser.add_argument("--max-iterations", type=int, default=60,
@@ -78,12 +81,16 @@ def run(args: argparse.Namespace) -> int:
         raise DataMismatchError("--harmonics must be 0 or more and --samples at least 5")
     inputs = load_synthesis_inputs(args.capture, args.t_from, args.t_to, model=args.model,
                                    grf=args.grf, external_loads=args.external_loads,
-                                   events=args.events, accelerations=args.accelerations)
+                                   events=args.events,
+                                   accelerations="capture" if args.accelerations == "free"
+                                   else args.accelerations)
     for warning in inputs.warnings:
         print(f"synthesize: note: {warning}", file=sys.stderr)
     settings = SynthesisSettings(criterion=args.criterion, harmonics=args.harmonics,
                                  samples=args.samples, stabilise=not args.no_stabilise,
-                                 max_iterations=args.max_iterations, initial=args.initial)
+                                 max_iterations=args.max_iterations, initial=args.initial,
+                                 boundary_accelerations="free" if args.accelerations == "free"
+                                 else "given")
     bar = ProgressBar("synthesize") if not args.quiet else None
     with cancel_on_interrupt() as cancel:
         try:

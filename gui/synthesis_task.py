@@ -72,9 +72,10 @@ class SynthesisOptions:
         One of :data:`CRITERIA`.
     harmonics, samples, max_iterations : int
     stabilise : bool
-    initial : {"quintic", "motion"}
-    accelerations : {"capture", "zero"}
-        Boundary accelerations from the capture, or zero (postures at rest).
+    initial : {"auto", "quintic", "motion"}
+    accelerations : {"free", "capture", "zero"}
+        Boundary accelerations left to the optimiser (starting from the capture's), held
+        at the capture's, or zero (postures at rest).
     events : {"auto", "capture", "plates", "loads", "typed"}
     typed_events : tuple of str
         ``right:off@0.1`` ... (capture clock) where ``events="typed"``.
@@ -87,8 +88,8 @@ class SynthesisOptions:
     samples: int = 21
     max_iterations: int = 60
     stabilise: bool = True
-    initial: str = "quintic"
-    accelerations: str = "capture"
+    initial: str = "auto"
+    accelerations: str = "free"
     events: str = "auto"
     typed_events: tuple[str, ...] = ()
 
@@ -194,7 +195,9 @@ def run_synthesis(result: AnalysisResult, capture: Capture, options: SynthesisOp
     kin, model = result.kinematics, result.model
     progress(0, 0, "boundary states")
     start, end = boundary.boundary_states(kin.times, kin.q, options.start_s, options.end_s,
-                                          accelerations=options.accelerations, qd=kin.qd,
+                                          accelerations="capture"
+                                          if options.accelerations == "free"
+                                          else options.accelerations, qd=kin.qd,
                                           qdd=kin.qdd)
     feet = default_feet(model)
     events, origin = contact_events(options, capture, result, feet, start.time, end.time)
@@ -204,7 +207,9 @@ def run_synthesis(result: AnalysisResult, capture: Capture, options: SynthesisOp
     settings = SynthesisSettings(criterion=options.criterion, harmonics=options.harmonics,
                                  samples=options.samples, stabilise=options.stabilise,
                                  max_iterations=options.max_iterations,
-                                 initial=options.initial)
+                                 initial=options.initial,
+                                 boundary_accelerations="free"
+                                 if options.accelerations == "free" else "given")
     cancel.check()
     out = synthesize(model, conditions, settings, reference=(kin.times, kin.q),
                      output_times=kin.times[inside], progress=progress, cancel=cancel)

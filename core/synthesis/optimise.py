@@ -153,7 +153,8 @@ def run_stage(objective: Objective, x0: np.ndarray, *, max_iterations: int = 100
 
 
 def run_stabilisation(constraints: StabilityConstraints, x_opt: np.ndarray, *,
-                      max_evaluations: int = 80, pull: float = STABILITY_PULL,
+                      x0: np.ndarray | None = None, max_evaluations: int = 80,
+                      pull: float = STABILITY_PULL,
                       stop=None, progress: ProgressCallback = no_progress,
                       cancel: CancelToken | None = None) -> StageReport:
     """Stabilise the motion: minimise S by Gauss-Newton (see the module docstring).
@@ -170,6 +171,8 @@ def run_stabilisation(constraints: StabilityConstraints, x_opt: np.ndarray, *,
     constraints : StabilityConstraints
     x_opt : ndarray
         The optimal coefficients (optimiser units).
+    x0 : ndarray, optional
+        Where to start (default ``x_opt``).
     max_evaluations : int
         Residual evaluations at most.
     pull : float
@@ -218,14 +221,15 @@ def run_stabilisation(constraints: StabilityConstraints, x_opt: np.ndarray, *,
             raise _GoalReached()
         return J
 
-    start = constraints.evaluate(x_opt)
-    constraints.accept(x_opt)
-    if n == 0 or (stop is not None and stop(x_opt)):
-        return StageReport("stability", x_opt, float(np.max(start["g"])),
+    x0 = x_opt if x0 is None else np.asarray(x0, dtype=float)
+    start = constraints.evaluate(x0)
+    constraints.accept(x0)
+    if n == 0 or (stop is not None and stop(x0)):
+        return StageReport("stability", x0, float(np.max(start["g"])),
                            float(np.max(start["g"])), 0, 0, 0.0, "nothing to do")
     evaluations0 = constraints.evaluations
     try:
-        result = least_squares(residuals, x_opt, jac=jacobian, method="trf",
+        result = least_squares(residuals, x0, jac=jacobian, method="trf",
                                max_nfev=int(max_evaluations), xtol=1e-10, ftol=1e-10,
                                gtol=1e-10)
         x, message = np.asarray(result.x, dtype=float), str(result.message)

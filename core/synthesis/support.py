@@ -16,13 +16,16 @@ left on the edge), and that is smooth enough for BFGS. Here:
   curvature of large excursions (a linear penalty is flat there).
 
 For the optimiser :func:`smooth_signed_distance` goes further: the polygon is described by
-its support function in 64 directions ``u`` (the largest ``u . p`` over the sole points),
+its support function in 128 directions ``u`` (the largest ``u . p`` over the sole points),
 the distance is the largest ``u . z - h(u)`` (the intersection of 128 supporting half-planes
 differs from the hull by 0.03 % of its size), both maxima are log-sum-exp maxima with a
-1 mm temperature, and a sole point rising through the contact tolerance leaves the
-support gradually (its ``u . p`` lowered by ten times its Huber-ramped height above the
-tolerance), so that the value is smooth in the posture and cheap for thousands of samples
-at once (no hull is built).
+1 mm temperature, and a sole point rising towards the contact tolerance leaves the
+support gradually over its last 5 mm (its ``u . p`` lowered by a hundred times its
+Huber-ramped height above 5 mm below the tolerance: 25 cm, more than a foot's length, by
+the time it reaches the tolerance, where :func:`signed_distance` drops it), so that the
+smooth polygon is never larger than the exact one -- a ZMP inside it is inside the exact
+one -- while the value stays smooth in the posture and cheap for thousands of samples at
+once (no hull is built).
 """
 
 from __future__ import annotations
@@ -37,7 +40,7 @@ _HUBER = 0.005  # m
 _DIRECTIONS = 128
 _TEMPERATURE = 1e-3  # m
 _MARGIN_UNIT = 0.01  # m
-_LIFT_GAIN = 10.0
+_LIFT_GAIN = 100.0
 
 
 def _plane_basis(up: np.ndarray) -> np.ndarray:
@@ -145,7 +148,7 @@ def smooth_signed_distance(zmp: np.ndarray, points: np.ndarray, heights: np.ndar
     u = np.stack([np.cos(angles), np.sin(angles)])  # (2, D)
     p = np.asarray(points, dtype=float) @ basis.T  # (F, P, 2)
     z = np.nan_to_num(np.asarray(zmp, dtype=float)) @ basis.T  # (F, 2)
-    lift = _LIFT_GAIN * huber_ramp(np.asarray(heights) - floor - tolerance)
+    lift = _LIFT_GAIN * huber_ramp(np.asarray(heights) - floor - tolerance + _HUBER)
     proj = p @ u - lift[..., None]  # (F, P, D)
     proj = np.where(np.asarray(foot_down)[..., None], proj, -np.inf)
     h = _soft_max(proj, axis=1, tau=_TEMPERATURE)  # (F, D)

@@ -14,7 +14,8 @@
    inverse Hessian where the criterion is a sum of squares;
 6. stabilises the optimal motion by minimising the integral of the stability value
    (section 4.3, by Gauss-Newton, :func:`.optimise.run_stabilisation`) until the ZMP is
-   inside the support area at every sample;
+   inside the support area at every sample, and at every output time (the capture's
+   frames: those where it is not join the samples and S is minimised again);
 7. analyses the result on the output times (:mod:`.result`).
 """
 
@@ -39,7 +40,10 @@ from .result import SynthesisResult, analyse_motion
 from .stabilise import stabilise_posture
 from .state import MotionEvaluator
 
-__all__ = ["SynthesisSettings", "synthesize"]
+__all__ = ["REFINEMENTS", "SynthesisSettings", "synthesize"]
+
+#: Times the stabilisation's grid is refined with the output times where the ZMP is out.
+REFINEMENTS = 2
 
 
 @dataclass(frozen=True)
@@ -63,9 +67,12 @@ class SynthesisSettings:
         BFGS iterations of the criterion stage (the others get half as many each).
     gtol : float
         BFGS gradient tolerance (objectives normalised to about 1).
-    initial : {"quintic", "motion"}
+    initial : {"auto", "quintic", "motion"}
         Start from the quintics, or from the captured motion between the two frames
-        (needs ``reference``).
+        (needs ``reference``), or (``"auto"``) from whichever of the two the criterion
+        stage values lower (the quintics without ``reference``): the objective has local
+        minima, and the captured motion is often nearer a good one (on the sample walk the
+        optimum from the quintics cost 1.8 times the captured motion).
     frozen : tuple of str, optional
         Coordinates whose trajectories keep the quintic (no Fourier part). Default: the
         arms and head (every free coordinate that is not the pelvis's, a leg's or the
@@ -95,7 +102,7 @@ class SynthesisSettings:
     margin: float = 0.005
     max_iterations: int = 60
     gtol: float = 1e-4
-    initial: str = "quintic"
+    initial: str = "auto"
     frozen: tuple[str, ...] | None = None
     gauss_newton: bool = True
     balance_weight: float = 0.1
@@ -114,6 +121,41 @@ def _frozen(model: BodyModel, settings: SynthesisSettings, chains) -> tuple[int,
     return tuple(c for c in free_coordinates(model) if c not in keep)
 
 
+def _grid_like(evaluator: MotionEvaluator, grid, times: np.ndarray):
+    """An evaluation grid at ``times``, its IK guess interpolated from ``grid``'s."""
+    out = evaluator.grid(times)
+    out.guess = np.array([np.interp(out.times, grid.times, grid.guess[:, j])
+                          for j in range(grid.guess.shape[1])]).T
+    return out
+
+
+def _stabilise_motion(evaluator, samples, grid, out_grid, x_opt, analysis, stages, margin,
+                      max_evaluations, progress, cancel) -> np.ndarray:
+    """Minimise S from the optimum on the optimiser's grid; where the ZMP then leaves the
+    support area at output times between the grid's samples, those times join the grid
+    and S is minimised again (at most :data:`REFINEMENTS` times)."""
+    x = x_opt
+    g = grid
+    for _ in range(REFINEMENTS + 1):
+        def inside(xx, g=g) -> bool:
+            return bool(analysis(g, xx).stability.inside.all())
+
+        if not inside(x):
+            # the paper: S minimised from the optimum (Gauss-Newton on its excursions)
+            constraints = StabilityConstraints(evaluator, samples, g, margin=margin,
+                                               cancel=cancel)
+            report = run_stabilisation(constraints, x_opt, x0=x,
+                                       max_evaluations=max_evaluations, stop=inside,
+                                       progress=progress, cancel=cancel)
+            stages.append(report)
+            x = report.x
+        out = analysis(out_grid, x).stability.inside
+        if out.all():
+            break
+        g = _grid_like(evaluator, g, np.union1d(g.times, out_grid.times[~out]))
+    return x
+
+
 def synthesize(model: BodyModel, boundary: BoundaryConditions,
                settings: SynthesisSettings | None = None, *,
                reference: tuple[np.ndarray, np.ndarray] | None = None,
@@ -128,7 +170,7 @@ def synthesize(model: BodyModel, boundary: BoundaryConditions,
     boundary : BoundaryConditions
     settings : SynthesisSettings, optional
     reference : (times (N,), q (N, n)), optional
-        The captured motion (for ``initial="motion"``).
+        The captured motion (for ``initial="motion"`` or ``"auto"``).
     output_times : ndarray, optional
         Times to analyse the result at (default: the optimiser's grid); the capture's
         frames between the two chosen ones, so that it shares the capture's time base.
@@ -189,12 +231,23 @@ def synthesize(model: BodyModel, boundary: BoundaryConditions,
     grid = evaluator.grid(sample_times(boundary.start.time, boundary.end.time,
                                        settings.samples, layout.switch_times))
     x = np.zeros(layout.n_unknowns)
-    if settings.initial == "motion":
-        if reference is None:
-            raise DataMismatchError("initial='motion' needs the captured motion")
-        x = fit_to_motion(evaluator, *reference)
-    elif settings.initial != "quintic":
-        raise ValueError(f"initial must be 'quintic' or 'motion', not {settings.initial!r}")
+    if settings.initial not in ("auto", "quintic", "motion"):
+        raise ValueError(f"initial must be 'auto', 'quintic' or 'motion', not "
+                         f"{settings.initial!r}")
+    if settings.initial == "motion" and reference is None:
+        raise DataMismatchError("initial='motion' needs the captured motion")
+    if settings.initial != "quintic" and reference is not None:
+        fitted = fit_to_motion(evaluator, *reference)
+        if settings.initial == "motion":
+            x = fitted
+        else:  # the better start of the two, by the criterion stage's own objective
+            probe = Objective(evaluator, samples, grid, stage="criterion", cancel=cancel,
+                              margin=settings.margin,
+                              balance_weight=settings.balance_weight
+                              if settings.stabilise else 0.0)
+            if probe.evaluate(fitted, gradient=False).value < probe.evaluate(
+                    x, gradient=False).value:
+                x = fitted
     stages: list[StageReport] = []
     side = max(settings.max_iterations // 2, 10)
 
@@ -221,41 +274,30 @@ def synthesize(model: BodyModel, boundary: BoundaryConditions,
     x_opt = x.copy()
     criterion_value = report.parts.get("criterion", np.nan)
 
-    # 3. stability (section 4.3)
-    def grid_analysis(xx):
-        state, _ = evaluator.evaluate(grid, layout.scale * xx)
-        return analyse_motion(model, samples, grid.times, state.q, state.qd, state.qdd,
-                              grid.targets.contact, muscles=False, residual=state.residual)
+    # 3. stability (section 4.3): on the grid, then at the output times too
+    times = grid.times if output_times is None else np.asarray(output_times, dtype=float)
+    out_grid = _grid_like(evaluator, grid, times)
 
-    before = grid_analysis(x_opt)
+    def analysis(g, xx, muscles: bool = False):
+        state, _ = evaluator.evaluate(g, layout.scale * xx)
+        return analyse_motion(model, samples, g.times, state.q, state.qd, state.qdd,
+                              g.targets.contact, muscles=muscles, residual=state.residual)
+
+    before = analysis(grid, x_opt)
     S_before = before.S
-    if settings.stabilise and not before.stability.inside.all():
-        def inside(xx) -> bool:
-            return bool(grid_analysis(xx).stability.inside.all())
-
-        # the paper: S minimised from the optimum (Gauss-Newton on its squared excursions)
-        constraints = StabilityConstraints(evaluator, samples, grid, margin=settings.margin,
-                                           cancel=cancel)
-        report = run_stabilisation(constraints, x_opt, max_evaluations=2 * side,
-                                   stop=inside, progress=progress, cancel=cancel)
-        stages.append(report)
-        x = report.x
-        after = grid_analysis(x)
+    if settings.stabilise:
+        x = _stabilise_motion(evaluator, samples, grid, out_grid, x_opt, analysis, stages,
+                              settings.margin, 2 * side, progress, cancel)
+        after = analysis(grid, x)
         criterion_value = crit.evaluate(x, gradient=False).parts["criterion"]
     else:
         after = before
-    if not after.stability.inside.all():
-        warnings.append(f"the ZMP leaves the support area at "
-                        f"{int((~after.stability.inside).sum())} of {grid.times.size} samples")
 
     # the result on the output times
-    times = grid.times if output_times is None else np.asarray(output_times, dtype=float)
-    out_grid = evaluator.grid(times)
-    out_grid.guess = np.array([np.interp(times, grid.times, grid.guess[:, j])
-                               for j in range(model.n_coordinates)]).T
-    state, _ = evaluator.evaluate(out_grid, layout.scale * x)
-    motion = analyse_motion(model, samples, times, state.q, state.qd, state.qdd,
-                            out_grid.targets.contact, residual=state.residual)
+    motion = analysis(out_grid, x, muscles=True)
+    if not motion.stability.inside.all():
+        warnings.append(f"the ZMP leaves the support area at "
+                        f"{int((~motion.stability.inside).sum())} of {times.size} frames")
     result = SynthesisResult(
         model=model, criterion=settings.criterion, motion=motion, boundary=boundary,
         phases=phases, adjustments=tuple(adjustments), stages=stages,

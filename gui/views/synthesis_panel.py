@@ -87,13 +87,15 @@ class SynthesisPanel(QWidget):
         form.addRow("", self.stabilise_box)
         self.initial_box = QComboBox()
         self.initial_box.setObjectName("initial_box")
+        self.initial_box.addItem("the better of the two", "auto")
         self.initial_box.addItem("quintic polynomials", "quintic")
         self.initial_box.addItem("the captured motion", "motion")
         form.addRow("Start from:", self.initial_box)
         self.rest_box = QCheckBox("Postures at rest")
         self.rest_box.setObjectName("rest_box")
         self.rest_box.setToolTip("Zero accelerations at the two frames (default: the "
-                                 "capture's)")
+                                 "optimiser chooses them, starting from the capture's; "
+                                 "positions and velocities are always met)")
         form.addRow("", self.rest_box)
         self.events_box = QComboBox()
         self.events_box.setObjectName("events_box")
@@ -230,7 +232,7 @@ class SynthesisPanel(QWidget):
             harmonics=self.harmonics_box.value(), samples=self.samples_box.value(),
             max_iterations=self.iterations_box.value(),
             stabilise=self.stabilise_box.isChecked(), initial=self.initial_box.currentData(),
-            accelerations="zero" if self.rest_box.isChecked() else "capture",
+            accelerations="zero" if self.rest_box.isChecked() else "free",
             events=self.events_box.currentData(), typed_events=typed)
 
     def request(self) -> None:
