@@ -105,6 +105,7 @@ __all__ = [
     "activation_from_force",
     "active_force_length",
     "active_force_length_curve",
+    "compliant_fibers",
     "fiber_equilibrium",
     "fiber_force_length_curve",
     "force_velocity",
@@ -821,6 +822,32 @@ def _subset(mp: MuscleParameters, cols) -> MuscleParameters:
         groups={k: v for k, v in groups.items() if v.size}, millard=millard)
 
 
+def compliant_fibers(mp: MuscleParameters, tendon_force, mt_length, mt_velocity=0.0, *,
+                     compliant: bool = True) -> FiberKinematics:
+    """Fibre kinematics of a musculotendon carrying ``tendon_force``: the tendon
+    stretched by that force through the tendon curve (``compliant``; else at its slack
+    length), the fibre the rest of ``l_MT`` (as :func:`activation_from_force`).
+
+    Parameters
+    ----------
+    mp : MuscleParameters
+    tendon_force : array_like, (F, M)
+        N.
+    mt_length, mt_velocity : array_like, (F, M)
+        m, m/s.
+    compliant : bool
+
+    Returns
+    -------
+    FiberKinematics
+    """
+    ft, lmt, vmt = _full(mp, tendon_force, mt_length, mt_velocity)
+    lts = mp.tendon_slack_length
+    lt = lts * tendon_length_from_force(mp, ft / mp.max_isometric_force) if compliant else \
+        np.broadcast_to(lts, ft.shape)
+    return _fibers(mp, lmt - lt, vmt, np.zeros(ft.shape))
+
+
 def activation_from_force(mp: MuscleParameters, tendon_force, mt_length, mt_velocity=0.0, *,
                           compliant: bool = True) -> tuple[np.ndarray, FiberKinematics]:
     """The activation at which the musculotendon carries ``tendon_force`` (paper eq. 24).
@@ -849,10 +876,8 @@ def activation_from_force(mp: MuscleParameters, tendon_force, mt_length, mt_velo
     fibers : FiberKinematics
     """
     ft, lmt, vmt = _full(mp, tendon_force, mt_length, mt_velocity)
-    f0, lts = mp.max_isometric_force, mp.tendon_slack_length
-    lt = lts * tendon_length_from_force(mp, ft / f0) if compliant else \
-        np.broadcast_to(lts, ft.shape)
-    fib = _fibers(mp, lmt - lt, vmt, np.zeros(ft.shape))
+    f0 = mp.max_isometric_force
+    fib = compliant_fibers(mp, ft, lmt, vmt, compliant=compliant)
     fl, _ = active_force_length(mp, fib.norm_length)
     fpe, _ = passive_force_length(mp, fib.norm_length)
     cos = np.where(fib.cos_pennation > 0.0, fib.cos_pennation, np.nan)

@@ -373,13 +373,15 @@ class SampleModel:
             in the length change (``f_pass + k dL``, ``k`` by a forward difference at the
             base), and their contractile forces the exact solution on the base row's
             active set -- all exact to first order in the perturbation, so the
-            differences are the derivatives.
+            differences are the derivatives. Rows of one geometry (a base row and its
+            copies whose geometry is the base's) share their lengths, moment arms and
+            passive forces: those are computed once per geometry.
         """
         mp = self.muscle_params
         cols = self.columns
         rows_c = np.flatnonzero(self.actuated)
         if copies is None:
-            geo = muscle_geometry(self.model, q)
+            geo = muscle_geometry(self.model, q, table=self._table())
             L, R = geo.length, geo.moment_arm
             passive = mm.passive_force(mp, L)
             A, b = self._so_system(R, tau, passive, rows_c)
@@ -388,20 +390,30 @@ class SampleModel:
             base_of, is_base = copies
             B = np.flatnonzero(is_base)
             C = np.flatnonzero(~is_base)
-            geo = muscle_geometry(self.model, q[B])
+            geo = muscle_geometry(self.model, q[B], table=self._table())
             bi = np.empty(q.shape[0], dtype=int)
             bi[B] = np.arange(B.size)
             bi = bi[base_of]
-            L, R = geo.length[bi].copy(), geo.moment_arm[bi].copy()
-            self._update_geometry(q, q[B][bi], L, R, ~is_base)
-            pb = mm.passive_force(mp, geo.length)
-            k = (mm.passive_force(mp, geo.length + _PASSIVE_STEP) - pb) / _PASSIVE_STEP
-            passive = pb[bi] + k[bi] * (L - geo.length[bi])
-            A, b = self._so_system(R, tau, passive, rows_c)
+            # geometry rows: the base rows, then the copies whose geometry differs
+            rows_g, L_g, R_g = self._update_geometry(q, q[B][bi], geo.length, geo.moment_arm,
+                                                     bi, ~is_base)
+            gi = bi.copy()
+            gi[rows_g] = B.size + np.arange(rows_g.size)
+            of_g = np.concatenate([np.arange(B.size), bi[rows_g]])  # base of each
+            L_all = np.concatenate([geo.length, L_g])
+            R_all = np.concatenate([geo.moment_arm, R_g])
+            both = mm.passive_force(mp, np.concatenate([geo.length,
+                                                        geo.length + _PASSIVE_STEP]))
+            pb, k = both[:B.size], (both[B.size:] - both[:B.size]) / _PASSIVE_STEP
+            passive_g = pb[of_g] + k[of_g] * (L_all - geo.length[of_g])
+            A_g, bp_g = self._so_parts(R_all, passive_g, rows_c)
+            A = A_g[gi]
+            b = tau[:, rows_c] - bp_g[gi]
             z = np.empty((q.shape[0], len(cols)))
             z[B], lam = smooth_forces(A[B], b[B])
             if C.size:
                 z[C], _ = smooth_forces(A[C], b[C], lam[bi[C]])
+            L, R, passive = L_all[gi], R_all[gi], passive_g[gi]
         active = z > 0.0
         force = passive + z * cols
         v = -np.einsum("fmn,fn->fm", R, qd)
@@ -418,7 +430,7 @@ class SampleModel:
         smooth where it is not (for Thelen's muscles, whose ``f_v`` depends on ``a``, with
         ``c`` at full activation)."""
         mp = self.muscle_params
-        _, fib = mm.activation_from_force(mp, force, L, v)
+        fib = mm.compliant_fibers(mp, force, L, v)
         fl, _ = mm.active_force_length(mp, fib.norm_length)
         fv, _ = mm.force_velocity(mp, fib.norm_velocity, 1.0)
         fpe, _ = mm.passive_force_length(mp, fib.norm_length)
@@ -427,14 +439,30 @@ class SampleModel:
                   - mp.fiber_damping * fib.norm_velocity)
         return np.clip(target, 0.0, None) / (np.clip(fl * fv, 0.0, None) + _CAPACITY_FLOOR)
 
-    def _so_system(self, R, tau, passive, rows):
-        A = R[:, :, rows].transpose(0, 2, 1) * self.columns[None, None, :]
-        b = tau[:, rows] - np.einsum("fm,fmn->fn", passive, R[:, :, rows])
-        return A, b
+    def _table(self):
+        """The path table of every muscle (built once)."""
+        if not hasattr(self, "_path_table"):
+            from ..muscle_geometry import path_table
 
-    def _update_geometry(self, q, q_base, L, R, candidates) -> None:
-        """Recompute, in place, the geometry of the muscles crossing a coordinate whose
-        value differs from the base row's, grouped by which coordinates differ."""
+            self._path_table = path_table(self.model)
+        return self._path_table
+
+    def _so_parts(self, R, passive, rows):
+        """The force problem's matrix (G, m, p) and the passive forces' moments (G, m)
+        for each geometry, on the actuated coordinates ``rows``."""
+        Ra = np.ascontiguousarray(R[:, :, rows])  # (G, p, m)
+        A = Ra.transpose(0, 2, 1) * self.columns[None, None, :]
+        return A, np.matmul(passive[:, None, :], Ra)[:, 0]
+
+    def _so_system(self, R, tau, passive, rows):
+        A, bp = self._so_parts(R, passive, rows)
+        return A, tau[:, rows] - bp
+
+    def _update_geometry(self, q, q_base, L_base, R_base, base_row, candidates):
+        """The rows whose geometry differs from their base row's (the candidates with a
+        coordinate some muscle crosses changed), and their lengths (G, M) and moment
+        arms (G, M, n): the base row's, recomputed for the muscles crossing a changed
+        coordinate, grouped by which coordinates changed."""
         if not hasattr(self, "_crossing"):
             from ..muscle_geometry import crossed_coordinates
 
@@ -446,20 +474,23 @@ class SampleModel:
         changed = (q != q_base) & candidates[:, None]
         relevant = changed & self._crossing.any(axis=0)[None, :]
         rows = np.flatnonzero(relevant.any(axis=1))
+        L = L_base[base_row[rows]]
+        R = R_base[base_row[rows]]
         if rows.size == 0:
-            return
+            return rows, L, R
         patterns, inverse = np.unique(relevant[rows], axis=0, return_inverse=True)
         from ..muscle_geometry import path_table
 
         for k, pattern in enumerate(patterns):
-            sel = rows[inverse.ravel() == k]
+            sel = np.flatnonzero(inverse.ravel() == k)
             muscles = np.flatnonzero((self._crossing[:, pattern]).any(axis=1))
             key = tuple(muscles)
             if key not in self._tables:
                 self._tables[key] = path_table(self.model, list(muscles))
-            geo = muscle_geometry(self.model, q[sel], table=self._tables[key])
+            geo = muscle_geometry(self.model, q[rows[sel]], table=self._tables[key])
             L[np.ix_(sel, muscles)] = geo.length
             R[np.ix_(sel, muscles)] = geo.moment_arm
+        return rows, L, R
 
     # ------------------------------------------------------------------ integrands
     def integrand(self, out: SampleOutputs) -> np.ndarray:
