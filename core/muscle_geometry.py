@@ -40,7 +40,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import wrapping
-from .kinematics import body_jacobians, body_transforms, coupling_matrix, full_coordinates
+from .kinematics import (
+    body_transforms_and_jacobians,
+    coupling_matrix,
+    full_coordinates,
+)
 from .model import BodyModel, Muscle
 
 __all__ = [
@@ -230,11 +234,12 @@ class _Frames:
     ground: np.ndarray  # (F, K, 3) path points in ground
     active: np.ndarray  # (F, K) bool
     dlocal: dict  # point -> list of (axis, coordinate, d location / d q (F,))
+    jacobians: np.ndarray  # (F, nb, 6, n) body Jacobians, every coordinate free
 
 
 def _frames(model: BodyModel, table: PathTable, q: np.ndarray) -> _Frames:
     qf = full_coordinates(model, q)
-    x = body_transforms(model, q)
+    x, jac = body_transforms_and_jacobians(model, q, independent=False)
     n_frames = qf.shape[0]
     local = np.broadcast_to(table.point_location, (n_frames,) + table.point_location.shape)
     dlocal: dict = {}
@@ -257,7 +262,7 @@ def _frames(model: BodyModel, table: PathTable, q: np.ndarray) -> _Frames:
     for k, c, lo, hi in table.conditional:
         v = qf[:, c]
         active[:, k] = (v >= lo - CONDITIONAL_TOLERANCE) & (v <= hi + CONDITIONAL_TOLERANCE)
-    return _Frames(qf, x, ground, active, dlocal)
+    return _Frames(qf, x, ground, active, dlocal, jac)
 
 
 @dataclass
@@ -292,8 +297,9 @@ class _Sums:
         n_frames, n = fr.qf.shape
         self.length = np.zeros((n_frames, n_muscles))
         self.force = np.zeros((n_frames, n_muscles, n))
+        self._force_zero = True  # nothing added to force yet
         # Spatial Jacobians about the ground origin: [w; v_o + w x (0 - o)].
-        jac = body_jacobians(model, fr.qf, independent=False)  # (F, nb, 6, n)
+        jac = fr.jacobians  # (F, nb, 6, n), changed in place
         o = fr.transforms[:, :, :3, 3, None]  # (F, nb, 3, 1)
         w = jac[:, :, :3]
         jac[:, :, 3] -= w[:, :, 1] * o[:, :, 2] - w[:, :, 2] * o[:, :, 1]
@@ -345,9 +351,15 @@ class _Sums:
         multiplied by that body's Jacobian."""
         if cross.size == 0:
             return
+        G, E = f_a.shape[0], cross.size
         pos = np.concatenate([blk.pa[:, cross], blk.pb[:, cross]], axis=1)
-        f_lin = np.concatenate([f_a, -f_a], axis=1)  # (G, E, 3)
-        wrench = np.concatenate([_cross(pos, f_lin), f_lin], axis=-1)  # (G, E, 6)
+        wrench = np.empty((G, 2 * E, 6))  # [p x f; f] at every end: +u at a, -u at b
+        f_lin = wrench[..., 3:]
+        f_lin[:, :E] = f_a
+        np.negative(f_a, out=f_lin[:, E:])
+        wrench[..., 0] = pos[..., 1] * f_lin[..., 2] - pos[..., 2] * f_lin[..., 1]
+        wrench[..., 1] = pos[..., 2] * f_lin[..., 0] - pos[..., 0] * f_lin[..., 2]
+        wrench[..., 2] = pos[..., 0] * f_lin[..., 1] - pos[..., 1] * f_lin[..., 0]
         cols = np.concatenate([blk.muscle[cross], blk.muscle[cross]])
         bodies, body_of = np.unique(np.concatenate([blk.body_a[cross], blk.body_b[cross]]),
                                     return_inverse=True)
@@ -367,12 +379,15 @@ class _Sums:
         contribution = np.matmul(dense.reshape(-1, len(used), nb * 6),
                                  jac0.reshape(-1, nb * 6, n))  # (G, C, n)
         if isinstance(blk.rows, slice):
-            if used.size == self.force.shape[1]:
+            if used.size == self.force.shape[1] and self._force_zero:
+                self.force = contribution  # the first block, every muscle
+            elif used.size == self.force.shape[1]:
                 self.force += contribution  # every muscle: no fancy indexing
             else:
                 self.force[:, used] += contribution
         else:
             self.force[blk.rows[:, None], used[None, :]] += contribution
+        self._force_zero = False
         # MovingPathPoints also do work through their motion on their body.
         for sign, body, point in ((1.0, blk.body_a, blk.point_a),
                                   (-1.0, blk.body_b, blk.point_b)):
