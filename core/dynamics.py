@@ -51,6 +51,7 @@ __all__ = [
     "inverse_dynamics",
     "newton_euler",
     "mass_matrix",
+    "acceleration_response",
     "bias_forces",
     "project_couplers",
     "residual_wrench",
@@ -527,6 +528,77 @@ def mass_matrix(model: BodyModel, q: np.ndarray) -> np.ndarray:
     M = tau.reshape(F, n, n).transpose(0, 2, 1)
     M = 0.5 * (M + M.transpose(0, 2, 1))
     return M[0] if single else M
+
+
+def acceleration_response(model: BodyModel, q: np.ndarray,
+                          jacobians: np.ndarray | None = None,
+                          transforms: np.ndarray | None = None
+                          ) -> tuple[np.ndarray, np.ndarray]:
+    """How the generalised forces and the root wrench of :func:`newton_euler` change with
+    the accelerations at a fixed state: both are linear in ``qdd``, so
+    ``tau(q, qd, qdd + d) = tau(q, qd, qdd) + M d`` and likewise for the root wrench.
+
+    Computed from the body Jacobians (``M = sum_b J_b' I_b J_b``, the composite inertia
+    of each body about the ground origin), not by a Newton-Euler pass per column; the
+    same numbers as the differences of two Newton-Euler passes but for rounding.
+
+    Parameters
+    ----------
+    q : ndarray, shape (F, n)
+        Every coordinate's value (as :func:`newton_euler` takes it).
+    jacobians : ndarray, shape (F, n_bodies, 6, n), optional
+        ``body_jacobians(model, q, independent=False)`` if known.
+    transforms : ndarray, shape (F, n_bodies, 4, 4), optional
+        ``body_transforms(model, q)`` if known.
+
+    Returns
+    -------
+    M : ndarray, shape (F, n, n)
+        ``d tau / d qdd`` (kg m^2, kg m or kg), every coordinate a free mobility.
+    root : ndarray, shape (F, 6, n)
+        ``d root_wrench / d qdd``, ``[moment about the ground origin; force]`` rows.
+    """
+    from .kinematics import body_transforms_and_jacobians
+
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    if jacobians is None or transforms is None:
+        transforms, jacobians = body_transforms_and_jacobians(model, q, independent=False)
+    mass, com, inertia = _inertial_arrays(model)
+    R = transforms[:, 1:, :3, :3]
+    o = transforms[:, 1:, :3, 3]
+    Jw = jacobians[:, 1:, :3]  # (F, nb-1, 3, n)
+    Jv = jacobians[:, 1:, 3:]
+    r = np.einsum("fbij,bj->fbi", R, com)  # origin to centre of mass, in ground
+    # d a_com = Jv d + (Jw d) x r;  d f = m d a_com;  d n_O = I_G d alpha + c x d f
+    Jc = Jv - _cross_columns(r, Jw)
+    Fm = mass[None, :, None, None] * Jc
+    IG = np.matmul(np.matmul(R, inertia[None]), R.transpose(0, 1, 3, 2))
+    Nm = np.matmul(IG, Jw) + _cross_columns(o + r, Fm)
+    root = np.concatenate([Nm.sum(axis=1), Fm.sum(axis=1)], axis=1)
+    J0 = Jv + _cross_columns(o, Jw)  # velocity of the body point at the ground origin
+    F, nb1, _, n = Jw.shape
+    Jall = np.concatenate([Jw, J0], axis=2).transpose(0, 3, 1, 2).reshape(F, n, nb1 * 6)
+    Wall = np.concatenate([Nm, Fm], axis=2).reshape(F, nb1 * 6, n)
+    return np.matmul(Jall, Wall), root
+
+
+def _cross_columns(a: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``a x B[..., :, j]`` for every column j: a (..., 3), B (..., 3, n)."""
+    out = np.empty(np.broadcast_shapes(a[..., None].shape, B.shape))
+    a0, a1, a2 = a[..., 0, None], a[..., 1, None], a[..., 2, None]
+    out[..., 0, :] = a1 * B[..., 2, :] - a2 * B[..., 1, :]
+    out[..., 1, :] = a2 * B[..., 0, :] - a0 * B[..., 2, :]
+    out[..., 2, :] = a0 * B[..., 1, :] - a1 * B[..., 0, :]
+    return out
+
+
+def _inertial_arrays(model: BodyModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Masses (nb-1,), centres of mass (nb-1, 3) and inertias about them (nb-1, 3, 3) of
+    the bodies but ground."""
+    bodies = model.bodies[1:]
+    return (np.array([b.mass for b in bodies], dtype=float),
+            np.array([b.com for b in bodies], dtype=float).reshape(-1, 3),
+            np.array([b.inertia for b in bodies], dtype=float).reshape(-1, 3, 3))
 
 
 def project_couplers(model: BodyModel, q: np.ndarray, tau: np.ndarray) -> np.ndarray:

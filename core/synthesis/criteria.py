@@ -73,7 +73,7 @@ import numpy as np
 
 from .. import muscle_mechanics as mm
 from ..builtin_model.hill import SPECIFIC_TENSION
-from ..dynamics import newton_euler
+from ..dynamics import acceleration_response, newton_euler
 from ..errors import ModelError
 from ..kinematics import body_jacobians
 from ..model import BodyModel
@@ -310,8 +310,7 @@ class SampleModel:
             Which rows are perturbed copies of which (see :meth:`muscle_state`).
         """
         bodies, offsets, owner, masses, coms = self._points()
-        ne = newton_euler(self.model, q, qd, qdd)
-        R, o = ne.body_rotation, ne.body_origin
+        ne_tau, root, R, o = self._dynamics(q, qd, qdd, copies)
         sole = np.einsum("fkij,kj->fki", R[:, bodies], offsets) + o[:, bodies]
         com = (np.einsum("fbij,bj,b->fi", R, coms, masses)
                + np.einsum("fbi,b->fi", o, masses)) / masses.sum()
@@ -331,10 +330,10 @@ class SampleModel:
         inv = np.where(contact, 1.0 / np.maximum(dist, 1e-9), 0.0)
         total_inv = inv.sum(axis=1, keepdims=True)
         weights = np.where(total_inv > 0, inv / np.where(total_inv > 0, total_inv, 1.0), 0.0)
-        need = ne.root_wrench
+        need = root
         foot_wrench = weights[..., None] * need[:, None, :]
         J = self.load_jacobians(q) if load_jacobian is None else load_jacobian
-        tau = ne.tau.copy()
+        tau = ne_tau.copy()
         for k, foot in enumerate(self.feet):
             w = foot_wrench[:, k]
             n_origin = w[:, :3] - np.cross(o[:, foot.load_body], w[:, 3:])
@@ -358,6 +357,41 @@ class SampleModel:
         if self.uses_muscles if muscles is None else muscles:
             out.muscles = self.muscle_state(q, qd, tau, copies)
         return out
+
+    def _dynamics(self, q, qd, qdd, copies):
+        """Newton-Euler's generalised forces, root wrench, body rotations and origins
+        (F, n), (F, 6), (F, nb, 3, 3), (F, nb, 3). Copies (see :meth:`muscle_state`) that
+        differ from their base row in the accelerations alone take the base row's poses
+        and ``tau + M d``, ``root + W d`` for the difference ``d``
+        (:func:`~musclemotion.core.dynamics.acceleration_response`): both are linear in
+        the accelerations, so this is the Newton-Euler result but for rounding."""
+        if copies is None:
+            ne = newton_euler(self.model, q, qd, qdd)
+            return ne.tau, ne.root_wrench, ne.body_rotation, ne.body_origin
+        base_of, is_base = copies
+        same = ~is_base & (q == q[base_of]).all(axis=1) & (qd == qd[base_of]).all(axis=1)
+        lin = np.flatnonzero(same)
+        rest = np.flatnonzero(~same)
+        ne = newton_euler(self.model, q[rest], qd[rest], qdd[rest])
+        F, n = q.shape
+        tau = np.empty((F, n))
+        root = np.empty((F, 6))
+        R = np.empty((F,) + ne.body_rotation.shape[1:])
+        o = np.empty((F,) + ne.body_origin.shape[1:])
+        tau[rest], root[rest] = ne.tau, ne.root_wrench
+        R[rest], o[rest] = ne.body_rotation, ne.body_origin
+        if lin.size:
+            B = np.flatnonzero(is_base)  # every base row is among ``rest``
+            M, W = acceleration_response(self.model, q[B])
+            at = np.empty(F, dtype=int)
+            at[B] = np.arange(B.size)
+            k = at[base_of[lin]]
+            b = base_of[lin]
+            d = qdd[lin] - qdd[b]
+            tau[lin] = tau[b] + np.matmul(M[k], d[..., None])[..., 0]
+            root[lin] = root[b] + np.matmul(W[k], d[..., None])[..., 0]
+            R[lin], o[lin] = R[b], o[b]
+        return tau, root, R, o
 
     def muscle_state(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray,
                      copies: tuple[np.ndarray, np.ndarray] | None = None) -> MuscleOutputs:
