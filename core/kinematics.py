@@ -606,14 +606,27 @@ def _station_jacobians(plan: KinematicsPlan, pose: _Pose, bodies: np.ndarray,
     return jac
 
 
-def _body_jacobians(plan, pose, qf, independent):
-    jac = _station_jacobians(plan, pose, np.arange(plan.n_bodies), pose.origin, True)
+def _body_jacobians(plan, pose, qf, independent, bodies=None):
+    if bodies is None:
+        jac = _station_jacobians(plan, pose, np.arange(plan.n_bodies), pose.origin, True)
+    else:
+        jac = _station_jacobians(plan, pose, bodies, pose.origin[:, bodies], True)
     if independent:
         _apply_coupling(plan, jac, qf)
     return jac
 
 
-def body_jacobians(model: BodyModel, q, *, independent: bool = True) -> np.ndarray:
+def _body_list(plan: KinematicsPlan, bodies) -> np.ndarray | None:
+    if bodies is None:
+        return None
+    bodies = np.asarray(bodies, dtype=int).reshape(-1)
+    if bodies.size and (bodies.min() < 0 or bodies.max() >= plan.n_bodies):
+        raise ValueError(f"body indices must lie in [0, {plan.n_bodies})")
+    return bodies
+
+
+def body_jacobians(model: BodyModel, q, *, independent: bool = True,
+                   bodies=None) -> np.ndarray:
     """Spatial Jacobians of every body frame, in ground.
 
     Parameters
@@ -625,20 +638,24 @@ def body_jacobians(model: BodyModel, q, *, independent: bool = True) -> np.ndarr
         columns of dependent and locked coordinates zero). With ``False``, with respect
         to every coordinate as if it were free (for generalised forces on all
         coordinates).
+    bodies : array_like of int, shape (K,), optional
+        Only these bodies (the same numbers as their rows of the full result, at a
+        fraction of the cost).
 
     Returns
     -------
     ndarray, shape (F, n_bodies, 6, n_coordinates)
         Rows 0-2: angular velocity of the body in ground per unit coordinate rate
         (rad/s per rad/s or per m/s); rows 3-5: linear velocity of the body's origin in
-        ground (m/s per rad/s or per m/s).
+        ground (m/s per rad/s or per m/s). With ``bodies``, (F, K, 6, n).
     """
     plan, qf, pose, single = _pose_of(model, q, True)
-    return _out(_body_jacobians(plan, pose, qf, independent), single)
+    return _out(_body_jacobians(plan, pose, qf, independent, _body_list(plan, bodies)),
+                single)
 
 
-def body_transforms_and_jacobians(model: BodyModel, q, *, independent: bool = True
-                                  ) -> tuple[np.ndarray, np.ndarray]:
+def body_transforms_and_jacobians(model: BodyModel, q, *, independent: bool = True,
+                                  bodies=None) -> tuple[np.ndarray, np.ndarray]:
     """:func:`body_transforms` and :func:`body_jacobians` from one pose computation.
 
     Parameters
@@ -647,16 +664,18 @@ def body_transforms_and_jacobians(model: BodyModel, q, *, independent: bool = Tr
         rad / m.
     independent : bool, default True
         See :func:`body_jacobians`.
+    bodies : array_like of int, shape (K,), optional
+        Jacobians of these bodies only (the transforms are every body's).
 
     Returns
     -------
     transforms : ndarray, shape (F, n_bodies, 4, 4)
         As :func:`body_transforms`, m.
     jacobians : ndarray, shape (F, n_bodies, 6, n_coordinates)
-        As :func:`body_jacobians`.
+        As :func:`body_jacobians` ((F, K, 6, n) with ``bodies``).
     """
     plan, qf, pose, single = _pose_of(model, q, True)
-    jac = _body_jacobians(plan, pose, qf, independent)
+    jac = _body_jacobians(plan, pose, qf, independent, _body_list(plan, bodies))
     return _out(pose.transforms, single), _out(jac, single)
 
 

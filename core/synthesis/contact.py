@@ -28,7 +28,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import DataMismatchError
-from ..kinematics import body_jacobians, body_transforms, coupling_matrix, full_coordinates
+from ..kinematics import (
+    body_jacobians,
+    body_transforms,
+    body_transforms_and_jacobians,
+    coupling_matrix,
+    full_coordinates,
+)
 from ..model import BodyModel
 from .phases import FootChain, Phase
 
@@ -180,9 +186,9 @@ def velocity_product(model: BodyModel, q: np.ndarray, qd: np.ndarray,
     """
     q, qd = np.atleast_2d(q), np.atleast_2d(qd)
     step = _JDOT_TIME * qd
-    Jp = body_jacobians(model, q + step)[:, bodies]
+    Jp = body_jacobians(model, q + step, bodies=bodies)
     if jacobian is None:
-        Jm = body_jacobians(model, q - step)[:, bodies]
+        Jm = body_jacobians(model, q - step, bodies=bodies)
         return np.einsum("fkij,fj->fki", Jp - Jm, qd) / (2.0 * _JDOT_TIME)
     return np.einsum("fkij,fj->fki", Jp - jacobian, qd) / _JDOT_TIME
 
@@ -332,11 +338,20 @@ def rotation_error(R: np.ndarray, R_target: np.ndarray) -> np.ndarray:
                            M[..., 1, 0] - M[..., 0, 1]], axis=-1)
 
 
-def _errors(model, chains, q, targets):
-    X = body_transforms(model, q)[:, [c.contact_body for c in chains]]  # (F, nf, 4, 4)
+def _errors(model, chains, q, targets, bodies=None):
+    """The feet's pose errors (F, nf, 6); with ``bodies`` (K,) also those bodies'
+    Jacobians at ``q`` (F, K, 6, n), from the same kinematics pass."""
+    contact = [c.contact_body for c in chains]
+    if bodies is None:
+        X = body_transforms(model, q)[:, contact]  # (F, nf, 4, 4)
+        J = None
+    else:
+        X, J = body_transforms_and_jacobians(model, q, bodies=bodies)
+        X = X[:, contact]
     e = np.concatenate([rotation_error(X[..., :3, :3], targets.rotation),
                         X[..., :3, 3] - targets.position], axis=-1)  # (F, nf, 6)
-    return np.where(targets.contact[..., None], e, 0.0)
+    e = np.where(targets.contact[..., None], e, 0.0)
+    return e if bodies is None else (e, J)
 
 
 def _solve(J: np.ndarray, rhs: np.ndarray, damping=_DAMPING) -> np.ndarray:
@@ -353,8 +368,8 @@ def _solve(J: np.ndarray, rhs: np.ndarray, damping=_DAMPING) -> np.ndarray:
 
 def closed_chain_positions(model: BodyModel, chains: tuple[FootChain, ...], q: np.ndarray,
                            targets: ContactTargets, *, tolerance: float = 1e-12,
-                           max_iterations: int = 40, max_step: float = 0.3
-                           ) -> tuple[np.ndarray, np.ndarray]:
+                           max_iterations: int = 40, max_step: float = 0.3,
+                           jacobian_bodies=None):
     """Dependent coordinates that put every foot down on its target.
 
     Levenberg-Marquardt on each foot's six-component error: a step is kept only where it
@@ -377,6 +392,9 @@ def closed_chain_positions(model: BodyModel, chains: tuple[FootChain, ...], q: n
     max_iterations : int
     max_step : float
         Largest change of a coordinate in one step, rad or m.
+    jacobian_bodies : sequence of int, optional
+        Bodies whose Jacobians at the solution to return as well (from the passes the
+        solution takes anyway).
 
     Returns
     -------
@@ -386,6 +404,9 @@ def closed_chain_positions(model: BodyModel, chains: tuple[FootChain, ...], q: n
         The error left, ``sqrt(sum e^2)`` over the feet down (rad and m together; about 0
         where the feet reach their targets, and a smooth function of the pose where they
         cannot).
+    jacobians : ndarray, shape (F, K, 6, n)
+        With ``jacobian_bodies``: theirs (:func:`~musclemotion.core.kinematics.
+        body_jacobians`) at ``q``.
     """
     q = np.array(q, dtype=float, copy=True)
     F = q.shape[0]
@@ -396,7 +417,10 @@ def closed_chain_positions(model: BodyModel, chains: tuple[FootChain, ...], q: n
     for k, (ch, (lo, hi)) in enumerate(zip(chains, ranges, strict=True)):
         rows = np.flatnonzero(targets.contact[:, k])
         q[np.ix_(rows, ch.dependent)] = np.clip(q[np.ix_(rows, ch.dependent)], lo, hi)
-    e = _errors(model, chains, q, targets)
+    # the Jacobians come with the errors, at every trial posture: an accepted trial's are
+    # the next step's (one kinematics pass per iteration)
+    want = list(bodies) + [b for b in (jacobian_bodies or ()) if b not in bodies]
+    e, Jw = _errors(model, chains, q, targets, want)
     sq = np.sum(e * e, axis=(1, 2))
     lam = np.full(F, _DAMPING)
     active = np.flatnonzero(np.abs(e).max(axis=(1, 2), initial=0.0) > tolerance)
@@ -404,7 +428,7 @@ def closed_chain_positions(model: BodyModel, chains: tuple[FootChain, ...], q: n
         if active.size == 0:
             break
         sub = targets.take(active)
-        J = body_jacobians(model, q[active])[:, bodies]  # (Fa, nf, 6, n)
+        J = Jw[active]  # (Fa, K, 6, n): the feet's contact bodies first
         trial = q[active].copy()
         for k, chain in enumerate(chains):
             down = sub.contact[:, k]
@@ -417,19 +441,22 @@ def closed_chain_positions(model: BodyModel, chains: tuple[FootChain, ...], q: n
             rows_k = np.flatnonzero(down)
             lo, hi = ranges[k]
             trial[np.ix_(rows_k, dep)] = np.clip(trial[np.ix_(rows_k, dep)] + dq, lo, hi)
-        e_new = _errors(model, chains, trial, sub)
+        e_new, J_new = _errors(model, chains, trial, sub, want)
         sq_new = np.sum(e_new * e_new, axis=(1, 2))
         better = sq_new < sq[active]
         gain = (sq[active] - sq_new) / np.maximum(sq[active], 1e-300)
         rows = active[better]
         q[rows], e[rows], sq[rows] = trial[better], e_new[better], sq_new[better]
+        Jw[rows] = J_new[better]
         lam[rows] = np.maximum(lam[rows] / 10.0, _DAMPING)
         lam[active[~better]] *= 10.0
         err = np.abs(e[active]).max(axis=(1, 2))
         # at a least-squares minimum: no step helps, or the last one barely did
         stalled = ((~better) & (lam[active] > 1e4)) | (better & (gain < 1e-10))
         active = active[(err > tolerance) & ~stalled]
-    return q, np.sqrt(sq)
+    if jacobian_bodies is None:
+        return q, np.sqrt(sq)
+    return q, np.sqrt(sq), Jw[:, [want.index(b) for b in jacobian_bodies]]
 
 
 @dataclass(frozen=True)
@@ -457,7 +484,7 @@ class Rates:
 def contact_jacobians(model: BodyModel, chains: tuple[FootChain, ...], q: np.ndarray
                       ) -> np.ndarray:
     """Spatial Jacobians of the contact bodies, shape (F, n_f, 6, n)."""
-    return body_jacobians(model, q)[:, [c.contact_body for c in chains]]
+    return body_jacobians(model, q, bodies=[c.contact_body for c in chains])
 
 
 def edge_damping(residual: np.ndarray | None, F: int) -> np.ndarray:

@@ -288,7 +288,7 @@ class SampleModel:
 
     def load_jacobians(self, q: np.ndarray) -> np.ndarray:
         """Spatial Jacobians of the feet's load bodies, shape (F, n_f, 6, n)."""
-        return body_jacobians(self.model, q)[:, [f.load_body for f in self.feet]]
+        return body_jacobians(self.model, q, bodies=[f.load_body for f in self.feet])
 
     def evaluate(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, contact: np.ndarray,
                  *, muscles: bool | None = None,

@@ -19,7 +19,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..kinematics import body_jacobians
 from .boundary import BoundaryConditions
 from .contact import (
     ContactTargets,
@@ -112,6 +111,7 @@ class MotionEvaluator:
         self.switch = self.grid(layout.switch_times) if layout.switch_times.size else None
         self._contact_bodies = [c.contact_body for c in layout.chains]
         self._load_bodies = [c.foot.load_body for c in layout.chains]
+        self._bodies = self._contact_bodies + self._load_bodies  # Jacobians kept
         # which coordinates move each contact body (its Jacobian column, or on its chain)
         J = contact_jacobians(model, layout.chains, boundary.start.q[None, :])[0]
         self.moves_foot = np.abs(J).max(axis=1).T > 0.0  # (n, n_f)
@@ -182,17 +182,18 @@ class MotionEvaluator:
         if guess is not None:
             dep = g.dependent[rows]
             q0[dep] = guess[dep]
-        q, residual = closed_chain_positions(self.layout.model, self.layout.chains, q0,
-                                             targets)
-        J, JL = self._jacobians(q)
+        q, residual, Jall = closed_chain_positions(self.layout.model, self.layout.chains, q0,
+                                                   targets, jacobian_bodies=self._bodies)
+        J, JL = self._split(Jall)
         r = closed_chain_rates(self.layout.model, self.layout.chains, q, z[1], z[2],
                                targets, jacobian=J, residual=residual)
         return State(q, r.qd, r.qdd, residual, r.jacobian, r.bias, r.damping, JL)
 
-    def _jacobians(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Spatial Jacobians of the contact bodies and of the feet's load bodies."""
-        Jall = body_jacobians(self.layout.model, q)
-        return Jall[:, self._contact_bodies], Jall[:, self._load_bodies]
+    def _split(self, Jall: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The contact bodies' and the load bodies' Jacobians from those of
+        ``self._bodies`` (F, K, 6, n)."""
+        nc = len(self._contact_bodies)
+        return Jall[:, :nc], Jall[:, nc:]
 
     def solve_copies(self, g: EvalGrid, base: State, copies: Copies) -> State:
         """The state of perturbed copies of ``base`` (a :meth:`solve` result on ``g``).
@@ -225,8 +226,9 @@ class MotionEvaluator:
             move[np.arange(pos.size), c[pos]] = copies.steps[pos]
             q[pos] = dependent_velocities(chains, J[pos], move, sub._replace_velocity(0.0),
                                           damping[pos]) - move + q[pos]
-            q[pos], residual[pos] = closed_chain_positions(model, chains, q[pos], sub)
-            Jp, JL[pos] = self._jacobians(q[pos])
+            q[pos], residual[pos], Jall = closed_chain_positions(
+                model, chains, q[pos], sub, jacobian_bodies=self._bodies)
+            Jp, JL[pos] = self._split(Jall)
             rates = closed_chain_rates(model, chains, q[pos], qd[pos], qdd[pos], sub,
                                        jacobian=Jp, residual=residual[pos])
             qd[pos], qdd[pos] = rates.qd, rates.qdd
