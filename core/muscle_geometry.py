@@ -234,12 +234,16 @@ class _Frames:
     ground: np.ndarray  # (F, K, 3) path points in ground
     active: np.ndarray  # (F, K) bool
     dlocal: dict  # point -> list of (axis, coordinate, d location / d q (F,))
-    jacobians: np.ndarray  # (F, nb, 6, n) body Jacobians, every coordinate free
+    jacobians: np.ndarray  # (F, J, 6, n) Jacobians of the bodies the paths touch
+    jacobian_of: np.ndarray  # (nb,) body -> its row in ``jacobians`` (-1: none)
 
 
 def _frames(model: BodyModel, table: PathTable, q: np.ndarray) -> _Frames:
     qf = full_coordinates(model, q)
-    x, jac = body_transforms_and_jacobians(model, q, independent=False)
+    touched = _touched_bodies(model, table)
+    x, jac = body_transforms_and_jacobians(model, q, independent=False, bodies=touched)
+    jacobian_of = np.full(len(model.bodies), -1)
+    jacobian_of[touched] = np.arange(touched.size)
     n_frames = qf.shape[0]
     local = np.broadcast_to(table.point_location, (n_frames,) + table.point_location.shape)
     dlocal: dict = {}
@@ -262,7 +266,14 @@ def _frames(model: BodyModel, table: PathTable, q: np.ndarray) -> _Frames:
     for k, c, lo, hi in table.conditional:
         v = qf[:, c]
         active[:, k] = (v >= lo - CONDITIONAL_TOLERANCE) & (v <= hi + CONDITIONAL_TOLERANCE)
-    return _Frames(qf, x, ground, active, dlocal, jac)
+    return _Frames(qf, x, ground, active, dlocal, jac, jacobian_of)
+
+
+def _touched_bodies(model: BodyModel, table: PathTable) -> np.ndarray:
+    """The bodies of the table's path points and of its muscles' wrap objects, sorted."""
+    wraps = [model.wrap_objects[w.wrap_object].body for col in table.wrapped
+             for w in model.muscles[table.muscles[col]].path.wraps]
+    return np.unique(np.concatenate([table.point_body, np.array(wraps, dtype=int)]))
 
 
 @dataclass
@@ -299,8 +310,9 @@ class _Sums:
         self.force = np.zeros((n_frames, n_muscles, n))
         self._force_zero = True  # nothing added to force yet
         # Spatial Jacobians about the ground origin: [w; v_o + w x (0 - o)].
-        jac = fr.jacobians  # (F, nb, 6, n), changed in place
-        o = fr.transforms[:, :, :3, 3, None]  # (F, nb, 3, 1)
+        jac = fr.jacobians  # (F, J, 6, n), changed in place
+        self.jac_of = fr.jacobian_of
+        o = fr.transforms[:, np.flatnonzero(fr.jacobian_of >= 0)][:, :, :3, 3, None]
         w = jac[:, :, :3]
         jac[:, :, 3] -= w[:, :, 1] * o[:, :, 2] - w[:, :, 2] * o[:, :, 1]
         jac[:, :, 4] -= w[:, :, 2] * o[:, :, 0] - w[:, :, 0] * o[:, :, 2]
@@ -310,7 +322,7 @@ class _Sums:
         self.qd_full = qd_full
         if qd_full is not None:
             self.speed = np.zeros((n_frames, n_muscles))
-            self.velocity0 = np.einsum("fbkn,fn->fbk", jac, qd_full)  # (F, nb, 6)
+            self.velocity0 = np.einsum("fbkn,fn->fbk", jac, qd_full)  # (F, J, 6)
 
     def add_arc(self, rows, col: int, arc: np.ndarray) -> None:
         self.length[rows, col] += arc
@@ -371,11 +383,12 @@ class _Sums:
         dense = np.zeros((per_pair.shape[0], len(used) * nb, 6))
         dense[:, col_of.reshape(-1) * nb + pairs % nb] = per_pair
         n = self.model.n_coordinates
-        if isinstance(blk.rows, slice) and nb == len(self.model.bodies):
+        local = self.jac_of[bodies]
+        if isinstance(blk.rows, slice) and np.array_equal(local, np.arange(self.jac0.shape[1])):
             jac0 = self.jac0
         else:
             rows = np.arange(self.jac0.shape[0])[blk.rows]
-            jac0 = self.jac0[rows[:, None], bodies[None, :]]
+            jac0 = self.jac0[rows[:, None], local[None, :]]
         contribution = np.matmul(dense.reshape(-1, len(used), nb * 6),
                                  jac0.reshape(-1, nb * 6, n))  # (G, C, n)
         if isinstance(blk.rows, slice):
@@ -402,7 +415,7 @@ class _Sums:
                         "gi,gi->g", rot[:, :, axis], f_a[:, e]) * dloc[blk.rows]
 
     def _point_velocity(self, blk: _Block, body, point, pos) -> np.ndarray:
-        vel0 = self.velocity0[blk.rows][:, body]  # (G, S, 6)
+        vel0 = self.velocity0[blk.rows][:, self.jac_of[body]]  # (G, S, 6)
         v = vel0[..., 3:] + _cross(vel0[..., :3], pos)
         for s in np.flatnonzero(point >= 0):
             for axis, c, dloc in self.fr.dlocal.get(int(point[s]), ()):
@@ -509,7 +522,8 @@ def _evaluate(model: BodyModel, table: PathTable, q2: np.ndarray, qd2):
     for col in table.wrapped:
         for g in _wrapped_groups(model, table, fr, col):
             _add_group(sums, g, col)
-    arm = np.matmul(sums.force, _moment_arm_coupling(model, q2))
+    coupling = _moment_arm_coupling(model, q2)
+    arm = sums.force if coupling is None else np.matmul(sums.force, coupling)
     return sums.length, arm, sums.speed
 
 
@@ -525,13 +539,12 @@ def _straight_block(table: PathTable, fr: _Frames) -> _Block:
                   a, b, fr.ground[:, a], fr.ground[:, b], None if mask.all() else mask)
 
 
-def _moment_arm_coupling(model: BodyModel, q2: np.ndarray) -> np.ndarray:
+def _moment_arm_coupling(model: BodyModel, q2: np.ndarray) -> np.ndarray | None:
     """(F, n, n): column i maps generalised forces to the moment arm about coordinate
     i (MomentArmSolver::computeCouplingVector: coordinate i unlocked, its speed 1,
-    the constraints satisfied)."""
-    n = model.n_coordinates
+    the constraints satisfied); None for the identity (no couplers, nothing locked)."""
     if not model.couplers and not any(c.locked for c in model.coordinates):
-        return np.broadcast_to(np.eye(n), (q2.shape[0], n, n))
+        return None
     unlocked = dataclasses.replace(
         model, coordinates=tuple(dataclasses.replace(c, locked=False) for c in model.coordinates))
     return coupling_matrix(unlocked, full_coordinates(model, q2))

@@ -441,12 +441,11 @@ class SampleModel:
             pb, k = both[:B.size], (both[B.size:] - both[:B.size]) / _PASSIVE_STEP
             passive_g = pb[of_g] + k[of_g] * (L_all - geo.length[of_g])
             A_g, bp_g = self._so_parts(R_all, passive_g, rows_c)
-            A = A_g[gi]
             b = tau[:, rows_c] - bp_g[gi]
             z = np.empty((q.shape[0], len(cols)))
-            z[B], lam = smooth_forces(A[B], b[B])
+            z[B], lam = smooth_forces(A_g[:B.size], b[B])
             if C.size:
-                z[C], _ = smooth_forces(A[C], b[C], lam[bi[C]])
+                z[C], _ = smooth_forces(A_g, b[C], lam[bi[C]], rows=gi[C])
             L, R, passive = L_all[gi], R_all[gi], passive_g[gi]
         active = z > 0.0
         force = passive + z * cols

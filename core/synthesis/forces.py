@@ -57,18 +57,21 @@ def _dual(lam, A, b, mu, w):
 
 
 def smooth_forces(A: np.ndarray, b: np.ndarray, multipliers: np.ndarray | None = None, *,
-                  mu: float = BARRIER, slack_weight: float = SLACK_WEIGHT
-                  ) -> tuple[np.ndarray, np.ndarray]:
+                  mu: float = BARRIER, slack_weight: float = SLACK_WEIGHT,
+                  rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Solve the barrier-smoothed force problem for every sample.
 
     Parameters
     ----------
-    A : ndarray, shape (F, m, p)
+    A : ndarray, shape (F, m, p) (or (G, m, p) with ``rows``)
         Constraint matrix: moment arm times ``A_i sigma`` for each muscle (unscaled).
     b : ndarray, shape (F, m)
         Moments the contractile forces must produce, N m.
     multipliers : ndarray, shape (F, m), optional
         A starting guess (the multipliers a previous call returned, same row scaling).
+    rows : ndarray of int, shape (F,), optional
+        Sample ``f`` has the matrix ``A[rows[f]]`` (samples sharing a matrix: its row
+        scaling is computed once).
 
     Returns
     -------
@@ -79,10 +82,14 @@ def smooth_forces(A: np.ndarray, b: np.ndarray, multipliers: np.ndarray | None =
     """
     A = np.asarray(A, dtype=float)
     b = np.asarray(b, dtype=float)
-    F, m, _ = A.shape
+    m = A.shape[1]
+    F = b.shape[0]
     scale = np.max(np.abs(A), axis=2)
     scale = np.where(scale > 0, scale, 1.0)
-    As, bs = A / scale[..., None], b / scale
+    As = A / scale[..., None]
+    if rows is not None:
+        As, scale = As[rows], scale[rows]
+    bs = b / scale
     eye = np.eye(m) / (2.0 * slack_weight)
     if multipliers is None:
         gram = np.matmul(As, As.transpose(0, 2, 1)) / 2.0 + eye
