@@ -10,12 +10,12 @@ Nobody walked for these files. The walker is the built-in body
 - its markers are the model's own Plug-in Gait full-body markers (39: no SACR, the PSIS
   are there) by forward kinematics, with 1 mm of Gaussian noise (seeded) and two gaps
   (:data:`SAMPLE_GAPS`);
-- the ground reactions are the model's own inverse dynamics of that motion, shared between
-  the feet by the paper's rule (:func:`musclemotion.core.external_loads.
-  share_ground_reaction`: the whole reaction at the zero-moment point, split in inverse
-  proportion to each foot's distance from the centre of mass in double support), and
-  written as two type-2 force plates (464 x 508 mm, AMTI OR6 size) under the second left
-  and the second right footprint; so plates and motion are dynamically consistent;
+- the ground reactions are the model's own inverse dynamics of that motion (the whole
+  reaction at the zero-moment point), handed from foot to foot in double support with
+  each foot's centre of pressure on its own sole (:mod:`.foot_loads`), and written as
+  type-2 force plates (464 x 508 mm, AMTI OR6 size), one under every footprint of the
+  capture (:func:`plate_steps`: eight, the first and last stance only partly recorded),
+  500 Hz; so plates and motion are dynamically consistent and every stance is measured;
 - the gait events are the generated contacts (a foot is on the floor for 60 % of each
   1.05 s stride, Perry & Burnfield 2010);
 - the subject's mass and height are in the file (PROCESSING).
@@ -42,12 +42,12 @@ from musclemotion.core import kinematics as kin
 from musclemotion.core.axes import rotation_between
 from musclemotion.core.builtin_model import default_model
 from musclemotion.core.capture import AxisConvention, Capture, Event, ForcePlate, Subject
-from musclemotion.core.external_loads import share_ground_reaction
 from musclemotion.core.model import BodyModel
 from musclemotion.core.preprocess import cop_from_wrench
 from musclemotion.core.zmp import contact_point_positions, default_feet
 
 from . import gait
+from .foot_loads import foot_loads
 
 GRAVITY = 9.80665  # m/s^2, standard gravity (CGPM 1901), the model's gravity
 HERE = Path(__file__).resolve().parent
@@ -74,13 +74,11 @@ class GaitParameters:
     mass_kg: float = 70.0
     duration_s: float = 3.5
     rate_hz: float = 100.0
-    analog_rate_hz: float = 1000.0
+    analog_rate_hz: float = 500.0  # 5 samples a frame: half the file of 1000 Hz
     static_duration_s: float = 1.5
     marker_noise_m: float = 0.001  # SD of each coordinate, a good optical system
     seed: int = 7
     plate_size: tuple[float, float] = (0.508, 0.464)  # along lab X and Y, m (AMTI OR6)
-    #: (name, foot, stride): plate 1 under the second left step, plate 2 the right after it
-    plates: tuple = (("FP1", "left", 1), ("FP2", "right", 1))
 
 
 @lru_cache(maxsize=4)
@@ -102,12 +100,6 @@ def _lab(vectors: np.ndarray) -> np.ndarray:
     return np.asarray(vectors) @ _TO_LAB.T
 
 
-def ground_reactions(walk: gait.Walk, times: np.ndarray):
-    """The paper's shared ground reaction of the walk at ``times`` (model frame)."""
-    q, qd, qdd = (walk.coordinates(times, d) for d in range(3))
-    return share_ground_reaction(walk.model, q, qd, qdd, contact=walk.in_stance(times))
-
-
 def com_acceleration(times: np.ndarray, p: GaitParameters | None = None) -> np.ndarray:
     """Acceleration of the walker's centre of mass, lab frame (Z up), m/s^2, (N, 3): the
     total ground reaction the motion needs is ``m (a + g)`` (Newton)."""
@@ -126,18 +118,36 @@ def _stride(walk: gait.Walk, times: np.ndarray, foot: str) -> np.ndarray:
     return np.floor(u).astype(int)
 
 
+def _strike_s(walk: gait.Walk, foot: str, stride: int) -> float:
+    return walk.first_left_strike_s + (stride + (0.5 if foot == "right" else 0.0)) * walk.stride_s
+
+
+def plate_steps(walk: gait.Walk, p: GaitParameters) -> tuple[tuple[str, str, int], ...]:
+    """One plate per foot strike: ``(name, foot, stride)`` for every stance that is on the
+    floor at some time of the capture (the first and last only in part), named FP1, FP2...
+    in the order they are stepped on (along the walkway, +X)."""
+    steps = []
+    for foot in ("left", "right"):
+        for stride in range(-2, int(p.duration_s / walk.stride_s) + 2):
+            start = _strike_s(walk, foot, stride)
+            if start < p.duration_s and start + walk.stance * walk.stride_s > 0.0:
+                steps.append((start, foot, stride))
+    return tuple((f"FP{i + 1}", foot, stride)
+                 for i, (_, foot, stride) in enumerate(sorted(steps)))
+
+
 def plate_centres(walk: gait.Walk, p: GaitParameters) -> dict[str, np.ndarray]:
-    """Each plate's surface centre (lab frame, m): under the middle of its footprint."""
-    times = np.arange(0.0, p.duration_s, 1.0 / p.rate_hz)
+    """Each plate's surface centre (lab frame, m): under the middle of its footprint over
+    the whole stance (the walk is known beyond the capture's ends)."""
     feet = default_feet(walk.model)
     names = [f.name for f in feet]
-    pos, owner = contact_point_positions(walk.model, walk.coordinates(times), feet)
-    stance = walk.in_stance(times)
     out = {}
-    for name, foot, stride in p.plates:
+    for name, foot, stride in plate_steps(walk, p):
         k = names.index(foot)
-        on = stance[:, k] & (_stride(walk, times, foot) == stride)
-        centre = _lab(pos[on][:, owner == k].mean(axis=(0, 1)))
+        start = _strike_s(walk, foot, stride)
+        times = np.linspace(start, start + walk.stance * walk.stride_s, 64)
+        pos, owner = contact_point_positions(walk.model, walk.coordinates(times), feet)
+        centre = _lab(pos[:, owner == k].mean(axis=(0, 1)))
         centre[2] = 0.0  # the floor
         out[name] = centre
     return out
@@ -153,17 +163,18 @@ def _corners(centre: np.ndarray, size: tuple[float, float]) -> np.ndarray:
 
 def force_plates(walk: gait.Walk, p: GaitParameters) -> tuple[ForcePlate, ...]:
     """The plates' ground reactions at the analog rate (lab frame, Z up): each plate
-    carries the share of the foot standing on it, nothing else."""
+    carries the load of the foot standing on it (:func:`.foot_loads.foot_loads`) during
+    that stance, nothing else."""
     n = int(round(p.duration_s * p.analog_rate_hz))
     times = np.arange(n) / p.analog_rate_hz
-    shared = ground_reactions(walk, times)
+    loads = foot_loads(walk, times)
     names = [f.name for f in default_feet(walk.model)]
     centres = plate_centres(walk, p)
     plates = []
-    for name, foot, stride in p.plates:
+    for name, foot, stride in plate_steps(walk, p):
         k = names.index(foot)
-        on = (shared.contact[:, k] & (_stride(walk, times, foot) == stride))[:, None]
-        wrench = np.where(on, shared.foot_wrench[:, k], 0.0)
+        on = (walk.in_stance(times)[:, k] & (_stride(walk, times, foot) == stride))[:, None]
+        wrench = np.where(on, loads.wrench[:, k], 0.0)
         moment, force = _lab(wrench[:, :3]), _lab(wrench[:, 3:])
         corners = _corners(centres[name], p.plate_size)
         cop, free = cop_from_wrench(force, moment, corners.mean(axis=0),

@@ -161,13 +161,12 @@ def test_sample_reads_back_what_the_generator_made():
         np.testing.assert_allclose(got.cop, want.cop, atol=1e-5, equal_nan=True)  # m
         np.testing.assert_allclose(got.free_torque, want.free_torque, atol=1e-3)
         np.testing.assert_allclose(got.corners, want.corners, atol=1e-6)
-    # Newton: the two plates carry m (g + a_com) while only plate feet are on them
-    total = capture.force_plates[0].force + capture.force_plates[1].force
-    t = np.arange(total.shape[0]) / 1000.0
+    # Newton: the plates (one under every stance) carry m (g + a_com) at every sample
+    total = sum(plate.force for plate in capture.force_plates)
+    t = capture.force_plates[0].times
     p = make_sample.GaitParameters()
     expected = p.mass_kg * (make_sample.com_acceleration(t, p)[:, 2] + make_sample.GRAVITY)
-    single = (t > 1.41) & (t < 1.82)  # left foot alone on plate 1 (right foot in swing)
-    np.testing.assert_allclose(total[single, 2], expected[single], rtol=1e-6)
+    np.testing.assert_allclose(total[:, 2], expected, rtol=1e-6)
 
 
 def test_write_then_read_keeps_everything(reference, tmp_path):

@@ -35,7 +35,7 @@ def test_sample_json():
     assert (info["frames"], info["rate_hz"], info["duration_s"]) == (350, 100.0, 3.5)
     assert info["markers"] == len(info["marker_labels"]) == 39
     assert info["model_outputs"] == 0
-    assert info["force_plates"] == 2
+    assert info["force_plates"] == 8  # one under every stance (make_sample.plate_steps)
     assert info["gaps"] == {"RFIN": 6, "LBHD": 14}  # put there by make_sample
     assert info["subject"]["mass_kg"] == 70.0 and info["subject"]["height_m"] == pytest.approx(1.75)
     assert info["axes"] == {"up": "Z", "forward": "X"}

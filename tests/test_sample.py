@@ -97,30 +97,69 @@ def test_feet_roll_on_the_floor_without_sliding(walk):
         assert lowest[(v > walk.stance + 0.03) & (v < 0.97)].min() > 0.0
 
 
-def test_plates_hold_their_foot_with_the_cop_inside(files, walk):
+def test_a_plate_under_every_stance_with_the_cop_on_the_sole(files, walk):
     capture, _ = files
-    events = {(e.label, e.context): [] for e in capture.events}
-    for e in capture.events:
-        events[(e.label, e.context)].append(e.time_s)
-    # plate 1 under the left foot's stance from 1.30 s, plate 2 the right's from 1.825 s
-    for plate, side, strike in ((capture.force_plates[0], "Left", 1.30),
-                                (capture.force_plates[1], "Right", 1.825)):
+    plates = capture.force_plates
+    strikes = sorted((e.time_s, e.context.lower()) for e in capture.events
+                     if e.label == "Foot Strike")
+    # one plate per foot strike, in walking order: the right stance already under way at
+    # 0 s, then the strikes of the events (0.25 s left ... 3.40 s left)
+    steps = make_sample.plate_steps(walk, P)
+    assert [p.name for p in plates] == [name for name, _, _ in steps]
+    assert [(foot, stride) for _, foot, stride in steps][1:] == [
+        (foot, make_sample._stride(walk, np.array([t]), foot)[0]) for t, foot in strikes]
+    stance = walk.in_stance(plates[0].times)
+    feet = [f.name for f in default_feet(walk.model)]
+    for plate, (_, foot, stride) in zip(plates, steps, strict=True):
+        mine = stance[:, feet.index(foot)] & (
+            make_sample._stride(walk, plate.times, foot) == stride)
         loaded = plate.force[:, 2] > 20.0
-        t = plate.times[loaded]
-        off = min(x for x in events[("Foot Off", side)] if x > strike)
-        assert strike in events[("Foot Strike", side)]
-        # the plate is loaded exactly during that stance (1 ms analog samples)
-        assert t[0] == pytest.approx(strike, abs=1e-3) and t[-1] == pytest.approx(off, abs=2e-3)
-        other = "Right" if side == "Left" else "Left"
-        single = (plate.times > max(x for x in events[("Foot Off", other)] if x < strike + 0.2)
-                  + 0.005) & (plate.times < min(x for x in events[("Foot Strike", other)]
-                                                if x > strike) - 0.005)
+        # loaded only during its foot's stance (from 2 ms after the strike to 20 ms
+        # before the toe off, measured: the shares follow the ZMP from sole to sole)
+        assert np.all(mine[loaded]) and np.count_nonzero(loaded) > 0.8 * np.count_nonzero(mine)
         lo, hi = plate.corners.min(axis=0), plate.corners.max(axis=0)
-        inside = np.all((plate.cop[single] >= lo) & (plate.cop[single] <= hi), axis=1)
-        # in single support the centre of pressure is the ZMP under the foot: on the plate
-        assert inside.all()
-        # peak vertical reaction 1.0-1.4 body weights (measured 1.29)
+        # whenever loaded, the centre of pressure is on the plate (on its foot's sole)
+        assert np.all((plate.cop[loaded] >= lo) & (plate.cop[loaded] <= hi))
+        # peak vertical reaction 1.0-1.4 body weights (measured 1.29; the last plate's
+        # stance is cut by the end of the capture: 1.11)
         assert 1.0 < plate.force[:, 2].max() / (70.0 * 9.80665) < 1.4
+    # the plates touch nowhere (gaps of 10 cm along the walkway, measured)
+    x = sorted(p.corners[:, 0].min() for p in plates)
+    assert np.all(np.diff(x) > make_sample.GaitParameters().plate_size[0] + 0.05)
+    # Newton at every sample: the plates together carry m (g + a_com), so no stance is
+    # off the plates (float32 in the file: measured 3e-5 N)
+    total = sum(p.force for p in plates)
+    needed = 70.0 * (make_sample.com_acceleration(plates[0].times) + [0, 0, 9.80665])
+    np.testing.assert_allclose(total, needed, atol=1e-3)
+
+
+def test_each_foot_stands_on_its_own_load(walk):
+    from musclemotion.core.dynamics import newton_euler
+    from musclemotion.sample_data.foot_loads import foot_loads
+
+    t = np.arange(0.0, P.duration_s, 0.002)
+    loads = foot_loads(walk, t)
+    q, qd, qdd = (walk.coordinates(t, d) for d in range(3))
+    # the feet together carry exactly what the motion needs (to rounding)
+    np.testing.assert_allclose(loads.wrench.sum(axis=1),
+                               newton_euler(walk.model, q, qd, qdd).root_wrench, atol=1e-6)
+    np.testing.assert_allclose(loads.share.sum(axis=1), 1.0)
+    pos, owner = contact_point_positions(walk.model, q, default_feet(walk.model))
+    stance = walk.in_stance(t)
+    for k in range(2):
+        on = loads.share[:, k] > 0
+        assert np.all(stance[on, k])
+        x = pos[on][:, owner == k, 0]
+        # each centre of pressure on its sole: within 1 cm of its heel-to-toe extent
+        # (measured 7 mm beyond it, the ZMP at the end of single support)
+        cop = loads.cop[on, k, 0]
+        assert np.all((cop > x.min(axis=1) - 0.01) & (cop < x.max(axis=1) + 0.01))
+    both = stance.all(axis=1)
+    # in double support the load passes from foot to foot (the paper's rule would give
+    # both feet the ZMP between them): the trailing foot's share falls as the leading
+    # foot's rises, with no jump over 0.1 of the weight between 2 ms samples
+    assert np.abs(np.diff(loads.share[:, 0])).max() < 0.1
+    assert np.all(loads.share[both].min(axis=1) < 1.0)
 
 
 def test_events_are_the_generated_contacts(files, walk):
@@ -153,22 +192,31 @@ def test_analysis_gives_the_sample_back(analysis):
     assert result.ik.rms_error.mean() < 0.006
     assert result.ik.max_error.max() < 0.03  # measured 17 mm
     feet = [(c.plate, c.foot) for c in result.ground.contacts]
-    assert feet == [("FP1", "left"), ("FP2", "right")]
+    assert feet == [(f"FP{k + 1}", ("right", "left")[k % 2]) for k in range(8)]
 
 
-def test_pelvis_residuals_are_small_where_the_plates_see_every_foot(analysis):
+def test_pelvis_residuals_are_small_with_every_stance_on_a_plate(analysis):
     _, result = analysis
     t = result.times
-    both = (t > 1.41) & (t < 2.34)  # every stance foot on a plate
-    residual = result.residual[both]
-    com = kin.center_of_mass(result.model, result.kinematics.q[both])
     weight = 70.0 * 9.80665
-    # forces under 5 % of body weight (measured 3.2 %: 22 N); the moment about the centre
-    # of mass under 25 N m (measured 12.5): the registered body is not exactly the one
-    # that walked, and the 6 Hz filter takes a little off the motion's accelerations
-    assert np.abs(residual[:, 3:]).max() < 0.05 * weight
-    moment = residual[:, :3] - np.cross(com, residual[:, 3:])
-    assert np.abs(moment).max() < 25.0
-    # where a stance foot is off the plates the residual carries its whole reaction
-    outside = (t > 0.5) & (t < 1.0)
-    assert np.abs(result.residual[outside, 4]).max() > 0.5 * weight
+    force = np.linalg.norm(result.residual[:, 3:], axis=1)
+    com = kin.center_of_mass(result.model, result.kinematics.q)
+    moment = np.linalg.norm(result.residual[:, :3] - np.cross(com, result.residual[:, 3:]),
+                            axis=1)
+    # over the whole trial as the analyze command reports them: force RMS about 5 % of
+    # body weight (measured 4.9 %; the first and last 0.1 s, where the 6 Hz filter's end
+    # padding corrupts the accelerations, carry most of it: 15 N RMS without them), the
+    # moment about the centre of mass under 1 N m/kg (measured 0.13)
+    assert np.sqrt(np.mean(force**2)) < 0.055 * weight
+    assert np.sqrt(np.mean(moment**2)) < 1.0 * 70.0
+    # away from those ends (one period of the cut-off, 0.17 s) the peak force is under
+    # 5 % of body weight (measured 30 N, 4.4 %) and the moment about the centre of mass
+    # under 20 N m (measured 15.6): the registered body is not exactly the one that
+    # walked (its centre of mass 12 mm ahead), and the filter takes a little off the
+    # motion's accelerations
+    inner = (t > t[0] + 1 / 6) & (t < t[-1] - 1 / 6)
+    assert force[inner].max() < 0.05 * weight
+    assert moment[inner].max() < 20.0
+    # the ends do carry the filter's error: the check above is not vacuous
+    assert force[~inner].max() > 0.1 * weight
+
