@@ -12,7 +12,12 @@ a warning band; red beyond):
   Best practices for verification and validation of musculoskeletal models and
   simulations of movement", J. Biomech. Eng. 137: 020905, their table of residual
   thresholds). Without measured ground reactions the net external force is the body
-  weight.
+  weight. The moment is taken about the root body's origin (the pelvis; OpenSim's
+  inverse dynamics reports its pelvis moments there), not the lab's origin, where a
+  small residual force would give a moment growing with the distance walked. Frames
+  within one period of the low-pass cut-off (1/fc) of the analysed range's ends are not
+  graded: the filter's end padding (OpenSim's) corrupts the accelerations there whatever
+  the data (the note gives their peak).
 - Reserve actuators: "Are the peak reserve actuator torques less than 10 % of the
   corresponding peak joint torques?" (the same OpenSim checklist, for static
   optimisation).
@@ -149,24 +154,61 @@ def com_height(result: AnalysisResult) -> float:
     return float(np.mean(com @ _up(result)) - result.balance.ground_height)
 
 
+def residual_about_root(result: AnalysisResult) -> np.ndarray:
+    """The pelvis residual ``[moment; force]`` (T, 6) with the moment about the origin of
+    the body hanging from ground (the pelvis), N m and N, in ground."""
+    from musclemotion.core.kinematics import body_transforms
+
+    model = result.model
+    roots = [j.child for j in model.joints if j.parent == 0]
+    out = np.array(result.residual, dtype=float)
+    if roots and out.size:
+        origin = body_transforms(model, result.kinematics.q)[:, roots[0], :3, 3]
+        out[:, :3] -= np.cross(origin, out[:, 3:])
+    return out
+
+
+def graded_frames(result: AnalysisResult) -> np.ndarray:
+    """Frames the residual checks grade, (T,) bool: all but those within 1/fc of either
+    end of the analysed range when the coordinates were low-pass filtered at fc (its end
+    effects), unless that would leave fewer than half of the frames."""
+    t = np.asarray(result.times, dtype=float)
+    keep = np.ones(t.shape, dtype=bool)
+    fc = getattr(result.kinematics, "lowpass_hz", None)
+    if fc and t.size:
+        inner = (t >= t[0] + 1.0 / fc) & (t <= t[-1] - 1.0 / fc)
+        if 2 * np.count_nonzero(inner) >= t.size:
+            keep = inner
+    return keep
+
+
 def residual_checks(result: AnalysisResult, body_weight_n: float | None = None) -> list[Check]:
-    force = np.linalg.norm(result.residual[:, 3:], axis=1)
-    moment = np.linalg.norm(result.residual[:, :3], axis=1)
-    if not force.size:
+    residual = residual_about_root(result)
+    keep = graded_frames(result)
+    if not keep.any():
         return []
+    times = result.times[keep]
+    force = np.linalg.norm(residual[keep, 3:], axis=1)
+    moment = np.linalg.norm(residual[keep, :3], axis=1)
+    ends = ""
+    if not keep.all():
+        edge = float(np.nanmax(np.linalg.norm(residual[~keep, 3:], axis=1)))
+        ends = (f" from {times[0]:.2f} to {times[-1]:.2f} s (the first and last "
+                f"{1.0 / result.kinematics.lowpass_hz:.2f} s, a period of the low-pass "
+                f"cut-off, carry its end effects: peak force there {edge:.0f} N)")
     external = peak_external_force(result, body_weight_n)
     measured = result.ground.source in ("external_loads", "force_plates")
     what = "peak measured external force" if measured else "body weight (no force plates)"
     force_limit = RESIDUAL_FORCE_FRACTION * external
     peak_force = float(np.nanmax(force))
-    note = f"at {result.times[int(np.nanargmax(force))]:.2f} s"
+    note = f"at {times[int(np.nanargmax(force))]:.2f} s"
     unsupported = unsupported_fraction(result, body_weight_n) if measured else 0.0
     if unsupported > 0.05:
         note += (f"; in {100 * unsupported:.0f} % of the frames the plates carry less than "
                  "half the body weight (a foot off the plates?): the residual carries the "
                  "rest. Analyse a time range with the feet on the plates")
-    note = (f"the peak over the frames; RMS {_rms(force):.0f} N; the limit is 5 % of the "
-            f"{what} ({external:.0f} N); " + note)
+    note = (f"the peak over the frames{ends}; RMS {_rms(force):.0f} N; the limit is 5 % of "
+            f"the {what} ({external:.0f} N); " + note)
     out = [Check("Residual force", f"{peak_force:.0f} N", f"< {force_limit:.0f} N",
                  grade(peak_force, force_limit), HICKS_2015, note)]
     height = com_height(result)
@@ -174,10 +216,10 @@ def residual_checks(result: AnalysisResult, body_weight_n: float | None = None) 
     peak_moment = float(np.nanmax(moment))
     out.append(Check("Residual moment", f"{peak_moment:.0f} N m",
                      f"< {moment_limit:.0f} N m", grade(peak_moment, moment_limit), HICKS_2015,
-                     f"the peak over the frames; RMS {_rms(moment):.0f} N m; the limit is 1 % "
-                     "of the centre of mass "
+                     f"the peak over the graded frames, about the pelvis origin; RMS "
+                     f"{_rms(moment):.0f} N m; the limit is 1 % of the centre of mass "
                      f"height ({height:.2f} m) times {external:.0f} N; at "
-                     f"{result.times[int(np.nanargmax(moment))]:.2f} s"))
+                     f"{times[int(np.nanargmax(moment))]:.2f} s"))
     if not measured:
         out.append(Check("Ground reactions", "none measured", "plates", AMBER, "",
                          "the reactions were shared between the feet as in the paper; "

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from musclemotion.core import kinematics
 from musclemotion.core.capture import Event, Subject
 from musclemotion.core.errors import DataMismatchError, InputFileError
 from musclemotion.core.model import Actuator
@@ -23,7 +24,16 @@ from musclemotion.core.progress import CancelToken
 from musclemotion.gui import loading
 from musclemotion.gui.codec import Decoder, Encoder
 from musclemotion.gui.inputs import SessionInputs
-from musclemotion.gui.quality import AMBER, GREEN, RED, grade, quality_checks, reserve_checks
+from musclemotion.gui.quality import (
+    AMBER,
+    GREEN,
+    RED,
+    grade,
+    graded_frames,
+    quality_checks,
+    reserve_checks,
+    residual_about_root,
+)
 from musclemotion.gui.testing import synthetic_capture
 from musclemotion.gui.views.analysis_geometry import frame_lookup, polygon_segments
 from musclemotion.gui.views.scene_layers import MUSCLE_ACTIVE, MUSCLE_REST, activation_colors
@@ -200,10 +210,35 @@ def test_marker_and_residual_checks_use_the_results_numbers(sample_result) -> No
     worst_rms = float(np.nanmax(sample_result.ik.rms_error))
     assert checks["Marker RMS"].value.startswith(f"{100 * worst_rms:.1f} cm")
     assert checks["Marker RMS"].grade == grade(worst_rms, 0.02)
-    peak = float(np.max(np.linalg.norm(sample_result.residual[:, 3:], axis=1)))
+    # graded away from the filter's ends (1/6 s of the 6 Hz cut-off), the moment about
+    # the pelvis origin
+    keep = graded_frames(sample_result)
+    t = sample_result.times
+    np.testing.assert_array_equal(keep, (t >= t[0] + 1 / 6) & (t <= t[-1] - 1 / 6))
+    residual = residual_about_root(sample_result)
+    peak = float(np.max(np.linalg.norm(residual[keep, 3:], axis=1)))
     assert checks["Residual force"].value.startswith(f"{peak:.0f} N")
     external = float(np.max(np.linalg.norm(sample_result.ground.measured[:, 3:], axis=1)))
     assert checks["Residual force"].grade == grade(peak, 0.05 * external)
+    pelvis = kinematics.body_transforms(sample_result.model, sample_result.kinematics.q)[
+        :, sample_result.model.body_index("pelvis"), :3, 3]
+    np.testing.assert_allclose(residual[:, :3], sample_result.residual[:, :3]
+                               - np.cross(pelvis, sample_result.residual[:, 3:]))
+    # the sample has a plate under every stance: green (25 N of 44; 6 N m of 9, measured);
+    # all frames would be red (352 N at 0 s, the filter's end)
+    assert checks["Residual force"].grade == checks["Residual moment"].grade == GREEN
+    assert "peak force there 352 N" in checks["Residual force"].note
+
+
+def test_graded_frames_leave_the_filter_ends_out_unless_too_short() -> None:
+    def fake(seconds, lowpass):
+        t = np.arange(int(seconds * 100)) / 100
+        return types.SimpleNamespace(times=t, kinematics=types.SimpleNamespace(lowpass_hz=lowpass))
+
+    long = graded_frames(fake(2.0, 5.0))        # 0.2 s left out at each end
+    assert np.count_nonzero(~long) == 2 * 20 and long[20] and not long[19]
+    assert graded_frames(fake(0.6, 5.0)).all()  # would leave fewer than half
+    assert graded_frames(fake(2.0, None)).all()  # not filtered
 
 
 def test_reserve_check_compares_each_reserve_with_its_joint(sample_result) -> None:

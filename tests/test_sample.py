@@ -220,3 +220,16 @@ def test_pelvis_residuals_are_small_with_every_stance_on_a_plate(analysis):
     # the ends do carry the filter's error: the check above is not vacuous
     assert force[~inner].max() > 0.1 * weight
 
+
+def test_the_app_grades_the_sample_green():
+    """As the app analyses the sample on first start (the built-in body for the file's
+    subject, the whole trial, muscles): every quality check green."""
+    from musclemotion.gui.quality import GREEN, quality_checks
+
+    capture = read_capture(sample_capture_path())
+    model = load_model("default", height_m=capture.subject.height_m,
+                       mass_kg=capture.subject.mass_kg)
+    result = analyze(model, capture, AnalysisSettings())
+    checks = quality_checks(result, 70.0 * 9.80665)
+    assert {c.name for c in checks} >= {"Residual force", "Residual moment", "Muscle forces"}
+    assert [(c.name, c.grade) for c in checks if c.grade != GREEN] == []
