@@ -29,6 +29,7 @@ from .contact import (
     contact_jacobians,
     dependent_accelerations,
     dependent_velocities,
+    edge_damping,
     stance_targets,
 )
 from .layout import BOUNDARY, Grid, Layout, make_grid
@@ -228,23 +229,19 @@ class MotionEvaluator:
                                           damping[pos]) - move + q[pos]
             q[pos], residual[pos], Jall = closed_chain_positions(
                 model, chains, q[pos], sub, jacobian_bodies=self._bodies)
-            Jp, JL[pos] = self._split(Jall)
-            rates = closed_chain_rates(model, chains, q[pos], qd[pos], qdd[pos], sub,
-                                       jacobian=Jp, residual=residual[pos])
-            qd[pos], qdd[pos] = rates.qd, rates.qdd
-            J[pos], bias[pos], damping[pos] = rates.jacobian, rates.bias, rates.damping
-        vel = np.flatnonzero(hits & (k == 1))
-        if vel.size:
-            sub = targets.take(vel)
-            qd[vel] = dependent_velocities(chains, J[vel], qd[vel], sub, damping[vel])
-            bias[vel] = contact_bias(model, chains, q[vel], qd[vel], sub, J[vel])
-            qdd[vel] = dependent_accelerations(chains, J[vel], bias[vel], qdd[vel], sub,
-                                               damping[vel])
-        acc = np.flatnonzero(hits & (k == 2))
-        if acc.size:
-            sub = targets.take(acc)
-            qdd[acc] = dependent_accelerations(chains, J[acc], bias[acc], qdd[acc], sub,
-                                               damping[acc])
+            J[pos], JL[pos] = self._split(Jall)
+            damping[pos] = edge_damping(residual[pos], pos.size)
+        # new rates where the positions or the rates moved, new accelerations wherever a
+        # foot down is moved (each step on all those rows at once, as closed_chain_rates)
+        rv = np.flatnonzero(hits & (k <= 1))
+        if rv.size:
+            sub = targets.take(rv)
+            qd[rv] = dependent_velocities(chains, J[rv], qd[rv], sub, damping[rv])
+            bias[rv] = contact_bias(model, chains, q[rv], qd[rv], sub, J[rv])
+        moved = np.flatnonzero(hits)
+        if moved.size:
+            qdd[moved] = dependent_accelerations(chains, J[moved], bias[moved], qdd[moved],
+                                                 targets.take(moved), damping[moved])
         return State(q, qd, qdd, residual, J, bias, damping, JL)
 
     def switch_state(self, coefficients: np.ndarray, update: bool = False) -> State | None:
