@@ -91,6 +91,31 @@ def _axis_rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     return c * np.eye(3) + s * K + (1.0 - c) * np.outer(axis, axis)
 
 
+def _principal(unit: np.ndarray) -> tuple[int, float] | None:
+    """``(i, sign)`` for a unit vector ``sign e_i``, else None."""
+    nonzero = np.flatnonzero(unit)
+    if nonzero.size != 1:
+        return None
+    i = int(nonzero[0])
+    return i, float(unit[i])
+
+
+def _principal_rotation(principal: tuple[int, float], angle: np.ndarray) -> np.ndarray:
+    """:func:`_axis_rotation` about ``sign e_i``, entry by entry the numbers its formula
+    ``c I + s K + (1 - c) a a'`` gives (the axis's diagonal entry is ``c + (1 - c)``)."""
+    i, sign = principal
+    j, k = (i + 1) % 3, (i + 2) % 3
+    c = np.cos(angle)
+    s = np.sin(angle) * sign
+    R = np.zeros((angle.shape[0], 3, 3))
+    R[:, i, i] = c + (1.0 - c)
+    R[:, j, j] = c
+    R[:, k, k] = c
+    R[:, k, j] = s
+    R[:, j, k] = -s
+    return R
+
+
 def wrench_about(wrench: np.ndarray, point: np.ndarray) -> np.ndarray:
     """Move the moment of a spatial force from the ground origin to ``point``.
 
@@ -222,7 +247,13 @@ def _joint_motion(joint: Joint, q, qd, qdd) -> _JointMotion:
             continue
         val = _eval_axis(axis, q, qd, qdd)
         if axis.kind == "rotation":
-            W = np.broadcast_to(unit, (F, 3)) if R is None else _mv(R, unit)
+            principal = _principal(unit)
+            if R is None:
+                W = np.broadcast_to(unit, (F, 3))
+            elif principal is not None:  # R @ (+-e_i), exactly
+                W = R[:, :, principal[0]] * principal[1]
+            else:
+                W = _mv(R, unit)
             rate = val.rate[:, None]
             if w is None:
                 w = W * rate
@@ -232,7 +263,8 @@ def _joint_motion(joint: Joint, q, qd, qdd) -> _JointMotion:
             dw = dw + W * val.accel[:, None]
             for c, d in val.partials:
                 column(c)[0] += W * d[:, None]
-            Ri = _axis_rotation(unit, val.value)
+            Ri = (_axis_rotation(unit, val.value) if principal is None
+                  else _principal_rotation(principal, val.value))
             R = Ri if R is None else np.matmul(R, Ri)
         else:
             p = p + unit * val.value[:, None]
@@ -243,6 +275,16 @@ def _joint_motion(joint: Joint, q, qd, qdd) -> _JointMotion:
     R = np.broadcast_to(np.eye(3), (F, 3, 3)) if R is None else R
     w = np.zeros((F, 3)) if w is None else w
     return _JointMotion(R, p, w, v, dw, a, {c: tuple(cols) for c, cols in columns.items()})
+
+
+def _frame_parts(joint: Joint):
+    """The joint's parent-frame rotation and offset and child-frame rotation and offset,
+    each None where it is the identity or zero."""
+    Rpf, tpf = joint.X_parent[:3, :3], joint.X_parent[:3, 3]
+    Rc, tc = joint.X_child[:3, :3], joint.X_child[:3, 3]
+    eye = np.eye(3)
+    return (None if np.array_equal(Rpf, eye) else Rpf, None if not np.any(tpf) else tpf,
+            None if np.array_equal(Rc, eye) else Rc, None if not np.any(tc) else tc)
 
 
 # --------------------------------------------------------------------------- the algorithm
@@ -385,20 +427,19 @@ def _newton_euler_block(model, q, qd, qdd, external, gravity) -> NewtonEulerResu
         joint = by_child[b]
         P = joint.parent
         jm = _joint_motion(joint, q, qd, qdd)
-        Rpf = joint.X_parent[:3, :3]
-        tpf = joint.X_parent[:3, 3]
-        Rc = joint.X_child[:3, :3]
-        tc = joint.X_child[:3, 3]
+        Rpf, tpf, Rc, tc = _frame_parts(joint)
         R_GP = Rb[:, P]
-        R_GF = np.matmul(R_GP, Rpf)
-        p_F = ob[:, P] + _mv(R_GP, tpf)
+        # identity rotations and zero offsets (most joint frames) cost nothing: the
+        # products they skip are exact
+        R_GF = R_GP if Rpf is None else np.matmul(R_GP, Rpf)
+        p_F = ob[:, P] if tpf is None else ob[:, P] + R_GP @ tpf
         R_GM = np.matmul(R_GF, jm.R)
         # the joint's relative motion, turned into ground in one product
         rel = np.matmul(R_GF, np.stack((jm.p, jm.w, jm.v, jm.dw, jm.a), axis=-1))
         r_FM, w_rel, v_rel, al_rel, a_rel = (rel[..., k] for k in range(5))
         p_M = p_F + r_FM
-        R_GB = np.matmul(R_GM, Rc.T)
-        o_B = p_M - _mv(R_GB, tc)
+        R_GB = R_GM if Rc is None else np.matmul(R_GM, Rc.T)
+        o_B = p_M if tc is None else p_M - R_GB @ tc
         Rb[:, b] = R_GB
         ob[:, b] = o_B
         pm[:, b] = p_M
