@@ -310,6 +310,14 @@ def _full(mp: MuscleParameters, *arrays) -> list[np.ndarray]:
 def _dispatch(mp: MuscleParameters, x: np.ndarray, funcs: dict,
               extra: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Evaluate ``funcs[model](mp, cols, x[..., cols], extra[..., cols])`` per model."""
+    if len(mp.groups) == 1:  # one model for every muscle: no gathering and scattering
+        (model, cols), = mp.groups.items()
+        if cols.size == x.shape[-1] and cols.size and cols[-1] == cols.size - 1 \
+                and bool(np.all(np.diff(cols) == 1)):
+            args = (x,) if extra is None else (x, extra)
+            return tuple(r if np.shape(r) == x.shape and r is not x
+                         else np.array(np.broadcast_to(r, x.shape), dtype=float)
+                         for r in funcs[model](mp, cols, *args))
     value = np.zeros(x.shape)
     slope = np.zeros(x.shape)
     for model, cols in mp.groups.items():
@@ -642,11 +650,15 @@ class Equilibrium:
 def _fiber_force(mp: MuscleParameters, lm, a, fv, vn):
     """Fibre force along the tendon (N) at fibre length lm and its derivative in lm."""
     lm0, f0 = mp.optimal_fiber_length, mp.max_isometric_force
-    fl, dfl = active_force_length(mp, lm / lm0)
     fpe, dfpe = passive_force_length(mp, lm / lm0)
     cos, sin = pennation(mp, lm)
-    fm = f0 * (a * fl * fv + fpe + mp.fiber_damping * vn)
-    dfm = f0 * (a * dfl * fv + dfpe) / lm0
+    if np.any(a):
+        fl, dfl = active_force_length(mp, lm / lm0)
+        fm = f0 * (a * fl * fv + fpe + mp.fiber_damping * vn)
+        dfm = f0 * (a * dfl * fv + dfpe) / lm0
+    else:  # no activation: the same numbers without the active curve
+        fm = f0 * (fpe + mp.fiber_damping * vn)
+        dfm = f0 * dfpe / lm0
     with np.errstate(divide="ignore", invalid="ignore"):
         dcos = np.where(sin > 0.0, sin**2 / (lm * np.where(cos > 0, cos, 1.0)), 0.0)
     return fm * cos, dfm * cos + fm * dcos, cos
@@ -734,9 +746,11 @@ def _equilibrium_residual(mp: MuscleParameters, lmt, a, vmt):
     moving = bool(np.any(vmt != 0.0))
 
     def residual(lm):
-        cos_now = pennation(mp, lm)[0]
-        vn = vmt * cos_now / (lm0 * vmax)
-        fv = force_velocity(mp, vn, a)[0] if moving else 1.0
+        if moving:
+            vn = vmt * pennation(mp, lm)[0] / (lm0 * vmax)
+            fv = force_velocity(mp, vn, a)[0]
+        else:  # vn is zero: v_MT is
+            vn, fv = np.zeros(np.shape(lm)), 1.0
         fm_at, dfm_at, cos = _fiber_force(mp, lm, a, fv, vn)
         lt = lmt - lm * cos
         ft, dft = tendon_force_length(mp, lt / lts)
