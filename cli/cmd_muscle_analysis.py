@@ -33,8 +33,8 @@ from musclemotion.core.kinematics import (
 from musclemotion.core.model import BodyModel
 from musclemotion.core.muscle_geometry import crossed_coordinates, muscle_geometry
 from musclemotion.io.atomic import atomic_open
+from musclemotion.io.coordinates import read_coordinates as coordinates_file
 from musclemotion.io.osim_model import read_osim
-from musclemotion.io.storage import read_storage
 from musclemotion.io.xml_safe import children, parse_xml
 
 MUSCLE_DESCRIPTION = (
@@ -99,44 +99,14 @@ def run(args: argparse.Namespace) -> int:
 
 
 def read_coordinates(model: BodyModel, path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """Times (N,) and coordinates (N, n), rad / m, from a .mot/.sto file.
-
-    Columns are matched to coordinates by name, or by OpenSim state name
-    (``.../<coordinate>/value``); coordinates missing from the file are 0, as
-    OpenSim's ``formCompleteStorages`` leaves them."""
-    rotational = {c.name for c in model.coordinates if c.kind == "rotational"}
-
-    def angular(label: str) -> bool:
-        return _coordinate_of(label) in rotational
-
-    table = read_storage(path, angular=angular)
-    q = np.zeros((table.n_rows, model.n_coordinates))
-    missing = []
-    labels = [_coordinate_of(label) for label in table.labels]
-    for j, coord in enumerate(model.coordinates):
-        if coord.name in labels:
-            q[:, j] = table.data[:, labels.index(coord.name)]
-        else:
-            missing.append(coord.name)
-    if len(missing) == model.n_coordinates:
-        raise InputFileError(
-            f"no column is a coordinate of model {model.name!r}", path=path,
-            hint=f"Columns should be named like {model.coordinates[0].name!r}.")
-    if missing:
-        print(f"muscle-analysis: note: {len(missing)} coordinate(s) not in {path.name} are "
-              f"held at 0, as OpenSim does: {', '.join(missing)}", file=sys.stderr)
-    if table.n_rows < 2 or not np.all(np.diff(table.time) > 0):
-        raise InputFileError("times must increase from row to row", path=path)
-    return table.time, q
-
-
-def _coordinate_of(label: str) -> str:
-    """``hip_flexion_r``, ``hip_flexion_r/value`` or ``/jointset/hip_r/hip_flexion_r/value``
-    -> ``hip_flexion_r``."""
-    parts = [p for p in label.strip().split("/") if p]
-    if len(parts) >= 2 and parts[-1] == "value":
-        return parts[-2]
-    return parts[-1] if parts else label
+    """Times (N,) and coordinates (N, n), rad / m, from a .mot/.sto file
+    (:func:`musclemotion.io.coordinates.read_coordinates`), saying on stderr which
+    coordinates the file lacks (held at 0, as OpenSim does)."""
+    read = coordinates_file(model, path)
+    if read.missing:
+        print(f"muscle-analysis: note: {len(read.missing)} coordinate(s) not in {path.name} "
+              f"are held at 0, as OpenSim does: {', '.join(read.missing)}", file=sys.stderr)
+    return read.times, read.q
 
 
 def _file_body_order(path: Path, model: BodyModel) -> list[int]:

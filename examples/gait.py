@@ -45,16 +45,17 @@ BEFORE, AFTER = 0.1, 0.1  # s before the left foot-off and after the left foot-s
 def captured_walk():
     """The captured coordinates (6 Hz low-pass, with derivatives), the gait2354 model and
     the left foot's off and strike times from the force plates."""
-    from musclemotion.cli.cmd_muscle_analysis import read_coordinates
     from musclemotion.core.axes import convert_capture
     from musclemotion.core.external_loads import assign_plates_to_feet
     from musclemotion.core.kinematic_derivatives import coordinate_kinematics
     from musclemotion.io.capture_reader import read_capture
+    from musclemotion.io.coordinates import read_coordinates
     from musclemotion.io.osim_model import read_osim
 
     folder = reference_folder() / "gait2354_walk"
     source = read_osim(folder / "subject01_simbody.osim")
-    times, q = read_coordinates(source, folder / "opensim_4.6" / "ik.mot")
+    read = read_coordinates(source, folder / "opensim_4.6" / "ik.mot")
+    times, q = read.times, read.q
     kin = coordinate_kinematics(times, q, 6.0)
     capture = read_capture(folder / "subject01_walk1.trc",
                            grf=folder / "subject01_walk1_grf.mot",
@@ -89,15 +90,17 @@ def run(body: str = "default", harmonics: int = 3, samples: int = 21,
                                    notes=tuple(dict.fromkeys(notes)))
     settings = SynthesisSettings(criterion=criterion, harmonics=harmonics, samples=samples,
                                  max_iterations=max_iterations)
+    between = (kin.times >= start.time - 1e-9) & (kin.times <= end.time + 1e-9)
+    # the captured motion on this body: the optimiser may start from it (initial="auto")
+    moved = np.array([transfer_state(source, model, BoundaryState(
+        t, kin.q[i], kin.qd[i], kin.qdd[i]), floor=0.0)[0].q
+        for i, t in enumerate(kin.times) if between[i]])
     began = time.perf_counter()
-    result = synthesize(model, boundary, settings, reference=None,
-                        output_times=kin.times[(kin.times >= start.time - 1e-9)
-                                               & (kin.times <= end.time + 1e-9)])
+    result = synthesize(model, boundary, settings, reference=(kin.times[between], moved),
+                        output_times=kin.times[between])
     motion = result.motion
     ty = model.coordinate_index("pelvis_ty")
-    captured = np.array([transfer_state(source, model, BoundaryState(
-        t, kin.q[i], kin.qd[i], kin.qdd[i]), floor=0.0)[0].q[ty]
-        for i, t in enumerate(kin.times) if start.time - 1e-9 <= t <= end.time + 1e-9])
+    captured = moved[:, ty]
     y = motion.q[:, ty]
     c = com(model, motion.q)
     report = {

@@ -47,13 +47,17 @@ def fit_to_motion(evaluator: MotionEvaluator, times: np.ndarray, q: np.ndarray,
         switch = evaluator.switch_state(c)
         bcs = evaluator.boundary_values(switch)
         for seg, rows, B, b in zip(layout.segments, grid.rows, grid.bases, bcs, strict=True):
-            n = seg.coefficients.stop - seg.coefficients.start
+            # the Fourier coefficients only: free boundary accelerations stay at the
+            # boundary state's (the capture's), as a fit of them is ill-conditioned (their
+            # functions are small everywhere but near their end)
+            n = 2 * layout.harmonics if seg.coefficients.stop > seg.coefficients.start else 0
             if n == 0 or rows.size < 2 or b is None:
                 continue
             target = y[rows, seg.coordinate] - B.hermite[0] @ b
-            F = B.fourier[0]
+            F = B.fourier[0][:, :n]
             ridge = 1e-8 * np.trace(F.T @ F) / n
-            c[seg.coefficients] = np.linalg.solve(F.T @ F + ridge * np.eye(n), F.T @ target)
+            c[seg.coefficients.start:seg.coefficients.start + n] = np.linalg.solve(
+                F.T @ F + ridge * np.eye(n), F.T @ target)
     with np.errstate(divide="ignore", invalid="ignore"):
         x = np.where(layout.scale > 0, c / layout.scale, 0.0)
     return x

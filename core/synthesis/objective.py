@@ -268,9 +268,9 @@ def _torque_change(times: np.ndarray, tau: np.ndarray) -> tuple[float, np.ndarra
 
 
 class StabilityConstraints:
-    """The stabilisation as a constrained problem: per-sample ZMP distances and penalties.
-
-    For :func:`.optimise.run_stabilisation`: at each sample ``t`` the constraint
+    """Per-sample ZMP distances and penalties with their derivatives, for the
+    Gauss-Newton stages (:func:`.optimise.run_gauss_newton`): at each sample ``t`` the
+    constraint
     ``g_t(x) + margin <= 0`` (the smooth signed distance of the ZMP beyond the support
     polygon, :func:`.support.smooth_signed_distance`; zero stability value once it holds),
     and the penalties ``P(x)`` of the criterion stage, with exact-through-the-basis
@@ -278,11 +278,11 @@ class StabilityConstraints:
     """
 
     def __init__(self, evaluator: MotionEvaluator, samples: SampleModel, grid: EvalGrid, *,
-                 margin: float = 0.01, cancel: CancelToken | None = None) -> None:
+                 margin: float | np.ndarray = 0.01, cancel: CancelToken | None = None) -> None:
         self.evaluator = evaluator
         self.samples = samples
         self.grid = grid
-        self.margin = float(margin)
+        self.margin = np.asarray(margin, dtype=float)  # m, or one per sample (T,)
         self.cancel = cancel or CancelToken()
         self.scale = evaluator.layout.scale
         self.duration = evaluator.layout.end - evaluator.layout.start
@@ -298,7 +298,8 @@ class StabilityConstraints:
         return {"g": g, "P": sm.penalty(q, out, residual, contact)}
 
     def evaluate(self, x: np.ndarray) -> dict:
-        """``g`` (T,), ``dg`` (T, n_x), ``P`` (float) and ``dP`` (n_x,) at ``x``."""
+        """At ``x``: ``g`` (T,), ``dg`` (T, n_x), ``P`` (float), ``dP`` (n_x,), and the
+        per-sample parts of ``P``, ``Pt`` (T,) and ``dPt`` (T, n_x) (``P = sum Pt``)."""
         key = np.asarray(x, dtype=float).tobytes()
         if key in self._cache:
             return self._cache[key]
@@ -313,11 +314,14 @@ class StabilityConstraints:
         switch = (sw_coords, sw_deriv) if sw_deriv is not None else None
         Z = sample_jacobians(ev, self.grid, self.coords, switch) * self.scale
         w = self.grid.grid.weights / self.duration
+        dPt = w[:, None] * np.einsum("tdp,tdpc->tc", ps.derivative["P"], Z)
         out = {
             "g": ps.values["g"],
             "dg": np.einsum("tdp,tdpc->tc", ps.derivative["g"], Z),
             "P": float(np.sum(w * ps.values["P"])),
-            "dP": np.einsum("t,tdp,tdpc->c", w, ps.derivative["P"], Z),
+            "dP": dPt.sum(axis=0),
+            "Pt": w * ps.values["P"],
+            "dPt": dPt,
             "state": base,
             "switch": sw_state,
         }

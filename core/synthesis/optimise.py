@@ -4,11 +4,14 @@ Stages, each a scipy BFGS minimisation with the gradients of :mod:`.gradient`:
 
 1. **feasibility**, only where the starting trajectory (the quintics, all coefficients
    zero) asks the legs for a pose they cannot reach or puts a foot through the floor: the
-   penalties alone are minimised, so that the criterion starts from a motion that exists;
+   penalties alone are minimised, by Gauss-Newton on their per-sample square roots
+   (:func:`run_gauss_newton`; the closed-chain penalty is stiff, and BFGS's line search
+   failed on it for a child's body), so that the criterion starts from a motion that
+   exists;
 2. **criterion** (:mod:`.objective`): the chosen criterion plus penalties;
 3. **stability** (section 4.3): the optimal motion stabilised by minimising S, the
    integral of the stability value, stopping as soon as the ZMP is inside the support
-   area at every sample (:func:`run_stabilisation`). S is a sum of squared hinges (the
+   area at every sample (:func:`run_gauss_newton`). S is a sum of squared hinges (the
    ZMP's excursion beyond a margin inside the support area), zero on the stable set:
    written as a sum of squares it is minimised by Gauss-Newton steps in a trust region
    (scipy's ``least_squares``), which drive each excursion to zero where BFGS on the
@@ -34,7 +37,7 @@ from ..errors import Cancelled
 from ..progress import CancelToken, ProgressCallback, no_progress
 from .objective import STABILITY_PULL, Objective, StabilityConstraints
 
-__all__ = ["STALL", "StageReport", "run_stabilisation", "run_stage"]
+__all__ = ["STALL", "StageReport", "run_gauss_newton", "run_stage"]
 
 #: The criterion stage ends when five iterations improved the objective by less than
 #: this fraction of its starting value.
@@ -149,34 +152,38 @@ def run_stage(objective: Objective, x0: np.ndarray, *, max_iterations: int = 100
     return StageReport(objective.stage, x, start.value, end.value, int(result.nit),
                        objective.evaluations - evaluations0, time.perf_counter() - began,
                        state["message"] or str(result.message), end.parts,
-                       {"hess_inv": getattr(result, "hess_inv", None)})
+                       {"hess_inv": getattr(result, "hess_inv", None), "history": history})
 
 
-def run_stabilisation(constraints: StabilityConstraints, x_opt: np.ndarray, *,
-                      x0: np.ndarray | None = None, max_evaluations: int = 80,
-                      pull: float = STABILITY_PULL,
-                      stop=None, progress: ProgressCallback = no_progress,
-                      cancel: CancelToken | None = None) -> StageReport:
-    """Stabilise the motion: minimise S by Gauss-Newton (see the module docstring).
+def run_gauss_newton(constraints: StabilityConstraints, anchor: np.ndarray, *,
+                     x0: np.ndarray | None = None, stability: bool = True,
+                     max_evaluations: int = 80, pull: float = STABILITY_PULL,
+                     stop=None, progress: ProgressCallback = no_progress,
+                     cancel: CancelToken | None = None) -> StageReport:
+    """Drive the ZMP excursions and the penalties to zero by Gauss-Newton (see the
+    module docstring): the stability stage, or (``stability=False``) the feasibility one.
 
     The residuals are, at every sample ``t`` (the two ends too: with free boundary
     accelerations their ZMP moves with the unknowns), ``sqrt(w_t / T) (g_t + margin)_+ /
-    1 cm`` (the ZMP's excursion beyond the margin, :func:`.support.smooth_signed_distance`),
-    the square root of the penalties ``P``, and ``sqrt(pull) (x - x_opt)``; their Jacobian is
-    exact through the basis (:class:`.objective.StabilityConstraints`). scipy's
-    trust-region reflective least squares minimises their sum of squares.
+    1 cm`` (the ZMP's excursion beyond the margin, :func:`.support.smooth_signed_distance`;
+    left out with ``stability=False``), the square root of the sample's penalties
+    ``sqrt(w_t P_t / T)``, and ``sqrt(pull) (x - anchor)``; their Jacobian is exact through
+    the basis (:class:`.objective.StabilityConstraints`). scipy's trust-region reflective
+    least squares minimises their sum of squares.
 
     Parameters
     ----------
     constraints : StabilityConstraints
-    x_opt : ndarray
-        The optimal coefficients (optimiser units).
+    anchor : ndarray
+        The coefficients the pull is towards (the optimum; optimiser units).
     x0 : ndarray, optional
-        Where to start (default ``x_opt``).
+        Where to start (default ``anchor``).
+    stability : bool
+        Include the ZMP excursions.
     max_evaluations : int
         Residual evaluations at most.
     pull : float
-        Weight of the pull towards ``x_opt``.
+        Weight of the pull towards ``anchor``.
     stop : callable, optional
         ``stop(x) -> bool``, checked at every Jacobian (an accepted iterate): ends the stage
         once true.
@@ -187,18 +194,21 @@ def run_stabilisation(constraints: StabilityConstraints, x_opt: np.ndarray, *,
     """
     cancel = cancel or constraints.cancel
     began = time.perf_counter()
-    x_opt = np.asarray(x_opt, dtype=float)
-    n = x_opt.size
+    anchor = np.asarray(anchor, dtype=float)
+    stage = "stability" if stability else "feasibility"
+    n = anchor.size
     margin = constraints.margin
     w = np.sqrt(constraints.grid.grid.weights / constraints.duration) / MARGIN_UNIT
+    if not stability:
+        w = np.zeros_like(w)
     root_pull = np.sqrt(pull)
     state = {"iterations": 0, "message": "", "best": None}
 
     def residuals(x):
         e = constraints.evaluate(x)
         excess = np.clip(e["g"] + margin, 0.0, None)
-        r = np.concatenate([w * excess, [np.sqrt(max(e["P"], 0.0) + PENALTY_FLOOR)],
-                            root_pull * (x - x_opt)])
+        r = np.concatenate([w * excess, np.sqrt(np.clip(e["Pt"], 0.0, None) + PENALTY_FLOOR),
+                            root_pull * (x - anchor)])
         value = float(r @ r)
         if state["best"] is None or value < state["best"][0]:
             state["best"] = (value, np.array(x, dtype=float))
@@ -206,27 +216,27 @@ def run_stabilisation(constraints: StabilityConstraints, x_opt: np.ndarray, *,
 
     def jacobian(x):
         state["iterations"] += 1
-        progress(state["iterations"], max_evaluations, "stability")
+        progress(state["iterations"], max_evaluations, stage)
         if cancel.cancelled:
             raise Cancelled()
         constraints.accept(x)
         e = constraints.evaluate(x)
         active = (e["g"] + margin > 0.0)[:, None]
-        root_p = np.sqrt(max(e["P"], 0.0) + PENALTY_FLOOR)
+        root_p = np.sqrt(np.clip(e["Pt"], 0.0, None) + PENALTY_FLOOR)
         J = np.vstack([np.where(active, w[:, None] * e["dg"], 0.0),
-                       (e["dP"] / (2.0 * root_p))[None, :], root_pull * np.eye(n)])
+                       e["dPt"] / (2.0 * root_p[:, None]), root_pull * np.eye(n)])
         if stop is not None and stop(np.asarray(x, dtype=float)):
             state["message"] = "stopped: goal reached"
             state["x"] = np.array(x, dtype=float)
             raise _GoalReached()
         return J
 
-    x0 = x_opt if x0 is None else np.asarray(x0, dtype=float)
+    x0 = anchor if x0 is None else np.asarray(x0, dtype=float)
     start = constraints.evaluate(x0)
     constraints.accept(x0)
     if n == 0 or (stop is not None and stop(x0)):
-        return StageReport("stability", x0, float(np.max(start["g"])),
-                           float(np.max(start["g"])), 0, 0, 0.0, "nothing to do")
+        return StageReport(stage, x0, float(np.max(start["g"])), float(np.max(start["g"])),
+                           0, 0, 0.0, "nothing to do", {"penalty": start["P"]})
     evaluations0 = constraints.evaluations
     try:
         result = least_squares(residuals, x0, jac=jacobian, method="trf",
@@ -238,11 +248,11 @@ def run_stabilisation(constraints: StabilityConstraints, x_opt: np.ndarray, *,
     if state["best"] is not None and state["message"] != "stopped: goal reached":
         x = state["best"][1]  # trf returns its last iterate; the best seen is as good
     end = constraints.evaluate(x)
-    return StageReport("stability", x, float(np.max(start["g"])), float(np.max(end["g"])),
+    return StageReport(stage, x, float(np.max(start["g"])), float(np.max(end["g"])),
                        state["iterations"], constraints.evaluations - evaluations0,
                        time.perf_counter() - began, message,
                        {"max_zmp_distance_m": float(np.max(end["g"])), "penalty": end["P"]})
 
 
 class _GoalReached(Exception):
-    """Ends :func:`run_stabilisation` once its goal holds."""
+    """Ends :func:`run_gauss_newton` once its goal holds."""

@@ -18,7 +18,10 @@ left on the edge), and that is smooth enough for BFGS. Here:
 For the optimiser :func:`smooth_signed_distance` goes further: the polygon is described by
 its support function in 128 directions ``u`` (the largest ``u . p`` over the sole points),
 the distance is the largest ``u . z - h(u)`` (the intersection of 128 supporting half-planes
-differs from the hull by 0.03 % of its size), both maxima are log-sum-exp maxima with a
+circumscribes the hull: along an edge of length ``L`` whose normal falls between two
+directions it lies up to ``L sin(1.4 deg)`` outside, 1.5 cm on the 60 cm edge between two
+feet in double support, so the stabilisation checks the exact polygon and raises the margin
+where they differ), both maxima are log-sum-exp maxima with a
 1 mm temperature, and a sole point rising towards the contact tolerance leaves the
 support gradually over its last 5 mm (its ``u . p`` lowered by a hundred times its
 Huber-ramped height above 5 mm below the tolerance: 25 cm, more than a foot's length, by

@@ -13,7 +13,7 @@
 5. minimises the criterion by BFGS (:mod:`.optimise`), from a Gauss-Newton estimate of the
    inverse Hessian where the criterion is a sum of squares;
 6. stabilises the optimal motion by minimising the integral of the stability value
-   (section 4.3, by Gauss-Newton, :func:`.optimise.run_stabilisation`) until the ZMP is
+   (section 4.3, by Gauss-Newton, :func:`.optimise.run_gauss_newton`) until the ZMP is
    inside the support area at every sample, and at every output time (the capture's
    frames: those where it is not join the samples and S is minimised again);
 7. analyses the result on the output times (:mod:`.result`).
@@ -34,7 +34,7 @@ from .criteria import DEFAULT_CRITERION, SampleModel
 from .initial import fit_to_motion
 from .layout import build_layout, sample_times
 from .objective import Objective, StabilityConstraints
-from .optimise import StageReport, run_stabilisation, run_stage
+from .optimise import StageReport, run_gauss_newton, run_stage
 from .phases import foot_chains, free_coordinates, support_phases, trunk_coordinates
 from .result import SynthesisResult, analyse_motion
 from .stabilise import stabilise_posture
@@ -42,6 +42,8 @@ from .state import MotionEvaluator
 
 __all__ = ["REFINEMENTS", "SynthesisSettings", "synthesize"]
 
+#: Penalties (per unit time, :mod:`.criteria`) below which a motion counts as feasible.
+FEASIBLE_PENALTY = 1e-6
 #: Times the stabilisation's grid is refined with the output times where the ZMP is out.
 REFINEMENTS = 2
 
@@ -131,28 +133,43 @@ def _grid_like(evaluator: MotionEvaluator, grid, times: np.ndarray):
 
 def _stabilise_motion(evaluator, samples, grid, out_grid, x_opt, analysis, stages, margin,
                       max_evaluations, progress, cancel) -> np.ndarray:
-    """Minimise S from the optimum on the optimiser's grid; where the ZMP then leaves the
-    support area at output times between the grid's samples, those times join the grid
-    and S is minimised again (at most :data:`REFINEMENTS` times)."""
+    """Minimise S from the optimum on the optimiser's grid, then check the exact support
+    polygon at the grid's samples and at the output times.
+
+    Where the ZMP is still out -- at output times between the grid's samples, or where
+    the smooth polygon the optimiser sees (:func:`.support.smooth_signed_distance`) is
+    larger than the exact one, as along the long edges of a double-support polygon -- those
+    times join the grid with their margin raised by the exact excursion, and S is
+    minimised again (at most :data:`REFINEMENTS` times)."""
     x = x_opt
     g = grid
+    extra: dict[float, float] = {}  # time -> margin added there, m
+
+    def key(t: float) -> float:
+        return round(float(t), 9)
+
     for _ in range(REFINEMENTS + 1):
         def inside(xx, g=g) -> bool:
             return bool(analysis(g, xx).stability.inside.all())
 
         if not inside(x):
             # the paper: S minimised from the optimum (Gauss-Newton on its excursions)
-            constraints = StabilityConstraints(evaluator, samples, g, margin=margin,
+            margins = margin + np.array([extra.get(key(t), 0.0) for t in g.times])
+            constraints = StabilityConstraints(evaluator, samples, g, margin=margins,
                                                cancel=cancel)
-            report = run_stabilisation(constraints, x_opt, x0=x,
-                                       max_evaluations=max_evaluations, stop=inside,
-                                       progress=progress, cancel=cancel)
+            report = run_gauss_newton(constraints, x_opt, x0=x,
+                                      max_evaluations=max_evaluations, stop=inside,
+                                      progress=progress, cancel=cancel)
             stages.append(report)
             x = report.x
-        out = analysis(out_grid, x).stability.inside
-        if out.all():
+        on_grid = analysis(g, x).stability
+        out = analysis(out_grid, x).stability
+        if on_grid.inside.all() and out.inside.all():
             break
-        g = _grid_like(evaluator, g, np.union1d(g.times, out_grid.times[~out]))
+        for st, times in ((on_grid, g.times), (out, out_grid.times)):
+            for t, d in zip(times[~st.inside], st.distance[~st.inside], strict=True):
+                extra[key(t)] = extra.get(key(t), 0.0) + float(d) + margin
+        g = _grid_like(evaluator, g, np.union1d(g.times, out_grid.times[~out.inside]))
     return x
 
 
@@ -245,20 +262,34 @@ def synthesize(model: BodyModel, boundary: BoundaryConditions,
                               margin=settings.margin,
                               balance_weight=settings.balance_weight
                               if settings.stabilise else 0.0)
-            if probe.evaluate(fitted, gradient=False).value < probe.evaluate(
-                    x, gradient=False).value:
+            a, b = probe.evaluate(x, gradient=False), probe.evaluate(fitted, gradient=False)
+            # a start the legs cannot follow (a captured motion carried onto another body)
+            # is not taken: the criterion is only compared between feasible motions
+            if (b.parts["penalty"] <= max(a.parts["penalty"], FEASIBLE_PENALTY)
+                    and b.value < a.value):
                 x = fitted
     stages: list[StageReport] = []
     side = max(settings.max_iterations // 2, 10)
 
-    # 1. feasibility
-    feasible = Objective(evaluator, samples, grid, stage="feasibility", anchor=x.copy(),
+    # 1. feasibility: BFGS on the penalties, then Gauss-Newton from where it stalls (the
+    # closed-chain penalty has kinks where a leg straightens, which either can stall on)
+    feasible = StabilityConstraints(evaluator, samples, grid, margin=settings.margin,
+                                    cancel=cancel)
+    if feasible.evaluate(x)["P"] > FEASIBLE_PENALTY:
+        bfgs = Objective(evaluator, samples, grid, stage="feasibility", anchor=x.copy(),
                          cancel=cancel)
-    if feasible.evaluate(x, gradient=False).parts["penalty"] > 1e-6:
-        report = run_stage(feasible, x, max_iterations=side, gtol=settings.gtol,
-                           stop=lambda e: e.parts["penalty"] < 1e-6, progress=progress,
-                           cancel=cancel)
+        report = run_stage(bfgs, x, max_iterations=side, gtol=settings.gtol,
+                           stop=lambda e: e.parts["penalty"] < FEASIBLE_PENALTY,
+                           progress=progress, cancel=cancel)
         stages.append(report)
+        if report.parts["penalty"] > FEASIBLE_PENALTY:
+            again = run_gauss_newton(feasible, x, x0=report.x, stability=False,
+                                     max_evaluations=2 * side,
+                                     stop=lambda xx: feasible.evaluate(xx)["P"]
+                                     < FEASIBLE_PENALTY, progress=progress, cancel=cancel)
+            stages.append(again)
+            if again.parts["penalty"] < report.parts["penalty"]:
+                report = again
         x = report.x
     # 2. the criterion
     crit = Objective(evaluator, samples, grid, stage="criterion", cancel=cancel,
