@@ -404,6 +404,29 @@ def newton_euler(
                                for name in NewtonEulerResult.__dataclass_fields__))
 
 
+def _levels(by_child: list) -> list[np.ndarray]:
+    """The bodies (but ground) grouped by depth in the tree, each group in index order."""
+    depth = [0] * len(by_child)
+    for b in range(1, len(by_child)):
+        depth[b] = depth[by_child[b].parent] + 1
+    return [np.array([b for b in range(1, len(by_child)) if depth[b] == d])
+            for d in range(1, max(depth, default=0) + 1)]
+
+
+def _stacked_frames(joints: list):
+    """:func:`_frame_parts` of several joints stacked, (k, 3, 3), (k, 3), (k, 3, 3),
+    (k, 3); None where every joint has the identity or zero (the others' identities and
+    zeros are exact in the products)."""
+    parts = [_frame_parts(j) for j in joints]
+    out = []
+    for i, neutral in enumerate((np.eye(3), np.zeros(3), np.eye(3), np.zeros(3))):
+        if all(p[i] is None for p in parts):
+            out.append(None)
+        else:
+            out.append(np.stack([neutral if p[i] is None else p[i] for p in parts]))
+    return tuple(out)
+
+
 def _newton_euler_block(model, q, qd, qdd, external, gravity) -> NewtonEulerResult:
     """One vectorised outward and inward pass over all frames given."""
     by_child = _check_tree(model)
@@ -411,93 +434,94 @@ def _newton_euler_block(model, q, qd, qdd, external, gravity) -> NewtonEulerResu
     nb = len(model.bodies)
     g = np.asarray(model.gravity, dtype=float) if gravity else np.zeros(3)
 
-    Rb = np.empty((F, nb, 3, 3))
-    ob = np.zeros((F, nb, 3))
-    pm = np.zeros((F, nb, 3))
-    Rb[:, 0] = np.eye(3)
-    zeros = np.zeros((F, 3))
-    w = [zeros] * nb  # angular velocities (linear velocities are not needed)
-    al = [zeros] * nb
-    ac = [zeros] * nb
+    # body-major arrays (a level's parents are whole blocks): (nb, F, ...)
+    Rb = np.empty((nb, F, 3, 3))
+    ob = np.zeros((nb, F, 3))
+    pm = np.zeros((nb, F, 3))
+    Rb[0] = np.eye(3)
+    RF = np.empty((nb, F, 3, 3))  # ground <- each joint's parent frame F
+    w = np.zeros((nb, F, 3))  # angular velocities (linear velocities are not needed)
+    al = np.zeros((nb, F, 3))
+    ac = np.zeros((nb, F, 3))
     motions: list = [None] * nb
-    RF = [None] * nb
+    levels = _levels(by_child)
 
-    # outward pass: poses, angular velocities, accelerations of every body's origin
-    for b in range(1, nb):
-        joint = by_child[b]
-        P = joint.parent
-        jm = _joint_motion(joint, q, qd, qdd)
-        Rpf, tpf, Rc, tc = _frame_parts(joint)
-        R_GP = Rb[:, P]
-        # identity rotations and zero offsets (most joint frames) cost nothing: the
-        # products they skip are exact
-        R_GF = R_GP if Rpf is None else np.matmul(R_GP, Rpf)
-        p_F = ob[:, P] if tpf is None else ob[:, P] + R_GP @ tpf
-        R_GM = np.matmul(R_GF, jm.R)
-        # the joint's relative motion, turned into ground in one product
-        rel = np.matmul(R_GF, np.stack((jm.p, jm.w, jm.v, jm.dw, jm.a), axis=-1))
+    # outward pass, the bodies of one depth at a time: poses, angular velocities,
+    # accelerations of every body's origin (ground, a parent at rest, is all zeros)
+    for bodies in levels:
+        joints = [by_child[b] for b in bodies]
+        parents = np.array([j.parent for j in joints])
+        jms = [_joint_motion(j, q, qd, qdd) for j in joints]
+        Rpf, tpf, Rc, tc = _stacked_frames(joints)
+        R_GP = Rb[parents]
+        # identity rotations and zero offsets (most joint frames) cost nothing
+        R_GF = R_GP if Rpf is None else np.matmul(R_GP, Rpf[:, None])
+        p_F = ob[parents] if tpf is None else ob[parents] + _mv(R_GP, tpf[:, None])
+        R_GM = np.matmul(R_GF, np.stack([jm.R for jm in jms]))
+        # the joints' relative motion, turned into ground in one product
+        rel = np.matmul(R_GF, np.stack([np.stack((jm.p, jm.w, jm.v, jm.dw, jm.a), axis=-1)
+                                        for jm in jms]))
         r_FM, w_rel, v_rel, al_rel, a_rel = (rel[..., k] for k in range(5))
         p_M = p_F + r_FM
-        R_GB = R_GM if Rc is None else np.matmul(R_GM, Rc.T)
-        o_B = p_M if tc is None else p_M - R_GB @ tc
-        Rb[:, b] = R_GB
-        ob[:, b] = o_B
-        pm[:, b] = p_M
+        R_GB = R_GM if Rc is None else np.matmul(R_GM, Rc.transpose(0, 2, 1)[:, None])
+        o_B = p_M if tc is None else p_M - _mv(R_GB, tc[:, None])
+        Rb[bodies] = R_GB
+        ob[bodies] = o_B
+        pm[bodies] = p_M
+        RF[bodies] = R_GF
 
         r_MB = o_B - p_M
-        if P == 0:  # ground: at rest
-            w_B, al_B, a_M = w_rel, al_rel, a_rel
-        else:
-            w_P, al_P = w[P], al[P]
-            r_PM = p_M - ob[:, P]
-            w_B = w_P + w_rel
-            al_B = al[P] + al_rel + _cross(w_P, w_rel)
-            a_M = (ac[P] + _cross(al_P, r_PM) + _cross(w_P, _cross(w_P, r_PM) + 2.0 * v_rel)
-                   + a_rel)
-        w[b] = w_B
-        al[b] = al_B
-        ac[b] = a_M + _cross(al_B, r_MB) + _cross(w_B, _cross(w_B, r_MB))
-        motions[b] = jm
-        RF[b] = R_GF
+        w_P, al_P = w[parents], al[parents]
+        r_PM = p_M - ob[parents]
+        w_B = w_P + w_rel
+        al_B = al_P + al_rel + _cross(w_P, w_rel)
+        a_M = (ac[parents] + _cross(al_P, r_PM)
+               + _cross(w_P, _cross(w_P, r_PM) + 2.0 * v_rel) + a_rel)
+        w[bodies] = w_B
+        al[bodies] = al_B
+        ac[bodies] = a_M + _cross(al_B, r_MB) + _cross(w_B, _cross(w_B, r_MB))
+        for b, jm in zip(bodies, jms, strict=True):
+            motions[b] = jm
 
     # each body's own wrench needed (inertia and gravity, less external loads), about O
-    sub = np.zeros((F, nb, 6))
-    for b in range(1, nb):
-        body = model.bodies[b]
-        R = Rb[:, b]
-        r = _mv(R, np.asarray(body.com, dtype=float))
-        c = ob[:, b] + r
-        a_com = ac[b] + _cross(al[b], r) + _cross(w[b], _cross(w[b], r))
-        f = body.mass * (a_com - g)
-        inertia = np.asarray(body.inertia, dtype=float)
-        # I_G [w, alpha] = R I R' [w, alpha], both at once
-        Iwa = np.matmul(R, np.matmul(inertia, np.matmul(R.transpose(0, 2, 1),
-                                                        np.stack((w[b], al[b]), axis=-1))))
-        Iw, Ial = Iwa[..., 0], Iwa[..., 1]
-        n = Ial + _cross(w[b], Iw) + _cross(c, f)
-        sub[:, b, :3] = n
-        sub[:, b, 3:] = f
+    mass, com, inertia = _inertial_arrays(model)
+    sub = np.zeros((nb, F, 6))
+    R, wb, alb = Rb[1:], w[1:], al[1:]
+    r = _mv(R, com[:, None])
+    c = ob[1:] + r
+    a_com = ac[1:] + _cross(alb, r) + _cross(wb, _cross(wb, r))
+    f = mass[:, None, None] * (a_com - g)
+    # I_G [w, alpha] = R I R' [w, alpha], both at once
+    Iwa = np.matmul(R, np.matmul(inertia[:, None], np.matmul(R.transpose(0, 1, 3, 2),
+                                                             np.stack((wb, alb), axis=-1))))
+    Iw, Ial = Iwa[..., 0], Iwa[..., 1]
+    sub[1:, :, :3] = Ial + _cross(wb, Iw) + _cross(c, f)
+    sub[1:, :, 3:] = f
     if external is not None:
-        sub -= external
-        sub[:, 0] = 0.0
+        sub -= external.transpose(1, 0, 2)
+        sub[0] = 0.0
 
-    # inward pass: subtree wrenches and their projection on the joint axes
+    # inward pass: subtree wrenches (the children of a body, deeper by one, added from
+    # the last body to the first) and their projection on the joint axes
+    n_F = np.zeros((nb, F, 3))
+    f_F = np.zeros((nb, F, 3))
+    for bodies in reversed(levels):
+        fb = sub[bodies, :, 3:]
+        n_M = sub[bodies, :, :3] - _cross(pm[bodies], fb)
+        f_F[bodies] = _mtv(RF[bodies], fb)
+        n_F[bodies] = _mtv(RF[bodies], n_M)
+        for b in bodies[::-1]:
+            sub[by_child[b].parent] += sub[b]
     tau = np.zeros((F, model.n_coordinates))
     for b in range(nb - 1, 0, -1):
-        joint = by_child[b]
-        sub[:, joint.parent] += sub[:, b]
-        jm = motions[b]
-        if not jm.columns:
-            continue
-        f = sub[:, b, 3:]
-        n_M = sub[:, b, :3] - _cross(pm[:, b], f)
-        f_F = _mtv(RF[b], f)
-        n_F = _mtv(RF[b], n_M)
-        for c, (Sw, Sv) in jm.columns.items():
-            tau[:, c] += np.sum(Sw * n_F, axis=1) + np.sum(Sv * f_F, axis=1)
-    root = sub[:, 0].copy()
-    joint_wrench = sub
-    joint_wrench[:, 0] = 0.0
+        for cc, (Sw, Sv) in motions[b].columns.items():
+            tau[:, cc] += np.sum(Sw * n_F[b], axis=1) + np.sum(Sv * f_F[b], axis=1)
+    root = sub[0].copy()
+    sub[0] = 0.0
+    joint_wrench = np.ascontiguousarray(sub.transpose(1, 0, 2))
+    Rb = np.ascontiguousarray(Rb.transpose(1, 0, 2, 3))
+    ob = np.ascontiguousarray(ob.transpose(1, 0, 2))
+    pm = np.ascontiguousarray(pm.transpose(1, 0, 2))
     return NewtonEulerResult(tau=tau, joint_wrench=joint_wrench, root_wrench=root,
                              body_rotation=Rb, body_origin=ob, joint_origin=pm)
 
