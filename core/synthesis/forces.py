@@ -97,21 +97,25 @@ def smooth_forces(A: np.ndarray, b: np.ndarray, multipliers: np.ndarray | None =
     else:
         lam = np.array(multipliers, dtype=float, copy=True)
     value, grad, z, dz = _dual(lam, As, bs, mu, slack_weight)
+    tol = _TOL * (1.0 + np.max(np.abs(bs), axis=1))
     active = np.arange(F)
     for _ in range(_MAX_ITER):
-        done = np.max(np.abs(grad[active]), axis=1) <= _TOL * (1.0 + np.max(
-            np.abs(bs[active]), axis=1))
-        active = active[~done]
-        if active.size == 0:
-            break
-        Aa = As[active]
-        H = np.matmul(Aa * dz[active][:, None, :], Aa.transpose(0, 2, 1)) + eye
-        d = np.linalg.solve(H, grad[active][..., None])[..., 0]
+        done = np.max(np.abs(grad[active]), axis=1) <= tol[active]
+        if done.any() or active.size < F:
+            active = active[~done]
+            if active.size == 0:
+                break
+            Aa, ba, dza, ga, la, va = (As[active], bs[active], dz[active], grad[active],
+                                       lam[active], value[active])
+        else:  # every sample still iterating: no copies
+            Aa, ba, dza, ga, la, va = As, bs, dz, grad, lam, value
+        H = np.matmul(Aa * dza[:, None, :], Aa.transpose(0, 2, 1)) + eye
+        d = np.linalg.solve(H, ga[..., None])[..., 0]
         t = np.ones(active.size)
         for _ in range(30):  # backtracking: the dual must not decrease
-            trial = lam[active] + t[:, None] * d
-            v, g, zz, dzz = _dual(trial, Aa, bs[active], mu, slack_weight)
-            ok = v >= value[active] - 1e-12 * np.abs(value[active])
+            trial = la + t[:, None] * d
+            v, g, zz, dzz = _dual(trial, Aa, ba, mu, slack_weight)
+            ok = v >= va - 1e-12 * np.abs(va)
             if ok.all():
                 break
             t = np.where(ok, t, 0.5 * t)
