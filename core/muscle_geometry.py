@@ -364,24 +364,36 @@ class _Sums:
         if cross.size == 0:
             return
         G, E = f_a.shape[0], cross.size
-        pos = np.concatenate([blk.pa[:, cross], blk.pb[:, cross]], axis=1)
-        wrench = np.empty((G, 2 * E, 6))  # [p x f; f] at every end: +u at a, -u at b
-        f_lin = wrench[..., 3:]
-        f_lin[:, :E] = f_a
-        np.negative(f_a, out=f_lin[:, E:])
-        wrench[..., 0] = pos[..., 1] * f_lin[..., 2] - pos[..., 2] * f_lin[..., 1]
-        wrench[..., 1] = pos[..., 2] * f_lin[..., 0] - pos[..., 0] * f_lin[..., 2]
-        wrench[..., 2] = pos[..., 0] * f_lin[..., 1] - pos[..., 1] * f_lin[..., 0]
         cols = np.concatenate([blk.muscle[cross], blk.muscle[cross]])
         bodies, body_of = np.unique(np.concatenate([blk.body_a[cross], blk.body_b[cross]]),
                                     return_inverse=True)
         nb = len(bodies)
         key = cols * nb + body_of.reshape(-1)
+        order = np.argsort(key, kind="stable")
         pairs, starts = _runs(key)
-        per_pair = np.add.reduceat(wrench[:, np.argsort(key, kind="stable")], starts, axis=1)
+        pair_of = np.cumsum(np.r_[True, key[order][1:] != key[order][:-1]]) - 1
+        rank = np.arange(2 * E) - starts[pair_of]  # each end's place in its pair
         used, col_of = np.unique(pairs // nb, return_inverse=True)
-        dense = np.zeros((per_pair.shape[0], len(used) * nb, 6))
-        dense[:, col_of.reshape(-1) * nb + pairs % nb] = per_pair
+        slot = col_of.reshape(-1) * nb + pairs % nb
+        # [p x f; f] at every end (+u at a, -u at b), summed per (muscle, body) pair in
+        # layers: the first end of every pair, then the second ... (the order reduceat
+        # would add them in)
+        pos = np.concatenate([blk.pa[:, cross], blk.pb[:, cross]], axis=1)
+        f_end = np.concatenate([f_a, -f_a], axis=1)
+        dense = np.zeros((G, len(used) * nb, 6))
+        for r in range(int(rank.max()) + 1):
+            layer = rank == r
+            ends = order[layer]
+            p, f = pos[:, ends], f_end[:, ends]
+            wrench = np.empty(p.shape[:2] + (6,))
+            wrench[..., 0] = p[..., 1] * f[..., 2] - p[..., 2] * f[..., 1]
+            wrench[..., 1] = p[..., 2] * f[..., 0] - p[..., 0] * f[..., 2]
+            wrench[..., 2] = p[..., 0] * f[..., 1] - p[..., 1] * f[..., 0]
+            wrench[..., 3:] = f
+            if r == 0:
+                dense[:, slot[pair_of[layer]]] = wrench
+            else:
+                dense[:, slot[pair_of[layer]]] += wrench
         n = self.model.n_coordinates
         local = self.jac_of[bodies]
         if isinstance(blk.rows, slice) and np.array_equal(local, np.arange(self.jac0.shape[1])):
