@@ -117,3 +117,14 @@ def test_copies_evaluate_as_rows_of_their_own(body, criterion) -> None:
         assert np.abs(fm.tendon_force - pm.tendon_force).max() <= 1e-6 * np.abs(
             pm.tendon_force).max()
         assert np.abs(fm.activation - pm.activation).max() <= 1e-6
+
+
+def test_geometry_calls_grouped_where_one_call_is_cheaper() -> None:
+    from musclemotion.core.synthesis.criteria import _GEOMETRY_CALL, _call_groups
+
+    small = [np.arange(5), np.arange(3, 9)]  # few rows: one call on both
+    assert sorted(map(sorted, _call_groups([10, 10], small))) == [[0, 1]]
+    big = [np.arange(40), np.arange(40, 80)]  # many rows each, disjoint muscles: two calls
+    rows = 2 * _GEOMETRY_CALL // 40
+    assert sorted(map(sorted, _call_groups([rows, rows], big))) == [[0], [1]]
+    assert _call_groups([3], [np.arange(2)]) == [[0]]

@@ -495,7 +495,8 @@ class SampleModel:
         """The rows whose geometry differs from their base row's (the candidates with a
         coordinate some muscle crosses changed), and their lengths (G, M) and moment
         arms (G, M, n): the base row's, recomputed for the muscles crossing a changed
-        coordinate, grouped by which coordinates changed."""
+        coordinate (rows with the same changed coordinates together, and such patterns
+        together where one call costs less than two, :func:`_call_groups`)."""
         if not hasattr(self, "_crossing"):
             from ..muscle_geometry import crossed_coordinates
 
@@ -514,15 +515,21 @@ class SampleModel:
         patterns, inverse = np.unique(relevant[rows], axis=0, return_inverse=True)
         from ..muscle_geometry import path_table
 
-        for k, pattern in enumerate(patterns):
-            sel = np.flatnonzero(inverse.ravel() == k)
-            muscles = np.flatnonzero((self._crossing[:, pattern]).any(axis=1))
+        inverse = inverse.ravel()
+        members = [np.flatnonzero((self._crossing[:, p]).any(axis=1)) for p in patterns]
+        for group in _call_groups([np.count_nonzero(inverse == k) for k in
+                                   range(len(patterns))], members):
+            muscles = np.unique(np.concatenate([members[k] for k in group]))
             key = tuple(muscles)
             if key not in self._tables:
                 self._tables[key] = path_table(self.model, list(muscles))
+            sel = np.flatnonzero(np.isin(inverse, group))
             geo = muscle_geometry(self.model, q[rows[sel]], table=self._tables[key])
-            L[np.ix_(sel, muscles)] = geo.length
-            R[np.ix_(sel, muscles)] = geo.moment_arm
+            for k in group:  # each row only its own pattern's muscles
+                mine = np.flatnonzero(inverse[sel] == k)
+                cols = np.searchsorted(muscles, members[k])
+                L[np.ix_(sel[mine], members[k])] = geo.length[np.ix_(mine, cols)]
+                R[np.ix_(sel[mine], members[k])] = geo.moment_arm[np.ix_(mine, cols)]
         return rows, L, R
 
     # ------------------------------------------------------------------ integrands
@@ -569,6 +576,37 @@ class SampleModel:
         pull = np.clip(w.min_push - out.vertical_force / weight, 0.0, None)
         return (w.floor * np.sum(depth**2, axis=1) + w.joint_range * np.sum(excess**2, axis=1)
                 + w.closed_chain * residual**2 + w.push * pull**2)
+
+
+#: What one muscle_geometry call costs besides its work, in muscle-frames of work
+#: (measured on the 94-muscle body: 1.6 ms a call, 1.1 us a muscle and frame).
+_GEOMETRY_CALL = 1500
+
+
+def _call_groups(rows: list[int], muscles: list[np.ndarray]) -> list[list[int]]:
+    """Patterns of changed coordinates (``rows[k]`` copies needing the muscles
+    ``muscles[k]``) grouped into muscle_geometry calls: two groups merge while one call
+    on the union of their muscles costs less than two calls (:data:`_GEOMETRY_CALL`)."""
+    groups = [([k], rows[k], set(m.tolist())) for k, m in enumerate(muscles)]
+
+    def cost(r, m):
+        return _GEOMETRY_CALL + r * len(m)
+
+    while len(groups) > 1:
+        best, pair = 0.0, None
+        for i in range(len(groups)):
+            for j in range(i + 1, len(groups)):
+                (_, ri, mi), (_, rj, mj) = groups[i], groups[j]
+                gain = cost(ri, mi) + cost(rj, mj) - cost(ri + rj, mi | mj)
+                if gain > best:
+                    best, pair = gain, (i, j)
+        if pair is None:
+            break
+        i, j = pair
+        merged = (groups[i][0] + groups[j][0], groups[i][1] + groups[j][1],
+                  groups[i][2] | groups[j][2])
+        groups = [g for k, g in enumerate(groups) if k not in pair] + [merged]
+    return [g[0] for g in groups]
 
 
 def _excess(a: np.ndarray) -> np.ndarray:
