@@ -424,22 +424,19 @@ class SampleModel:
             base_of, is_base = copies
             B = np.flatnonzero(is_base)
             C = np.flatnonzero(~is_base)
-            geo = muscle_geometry(self.model, q[B], table=self._table())
             bi = np.empty(q.shape[0], dtype=int)
             bi[B] = np.arange(B.size)
             bi = bi[base_of]
             # geometry rows: the base rows, then the copies whose geometry differs
-            rows_g, L_g, R_g = self._update_geometry(q, q[B][bi], geo.length, geo.moment_arm,
-                                                     bi, ~is_base)
+            L_b, R_b, rows_g, L_g, R_g = self._update_geometry(q, B, bi, ~is_base)
             gi = bi.copy()
             gi[rows_g] = B.size + np.arange(rows_g.size)
             of_g = np.concatenate([np.arange(B.size), bi[rows_g]])  # base of each
-            L_all = np.concatenate([geo.length, L_g])
-            R_all = np.concatenate([geo.moment_arm, R_g])
-            both = mm.passive_force(mp, np.concatenate([geo.length,
-                                                        geo.length + _PASSIVE_STEP]))
+            L_all = np.concatenate([L_b, L_g])
+            R_all = np.concatenate([R_b, R_g])
+            both = mm.passive_force(mp, np.concatenate([L_b, L_b + _PASSIVE_STEP]))
             pb, k = both[:B.size], (both[B.size:] - both[:B.size]) / _PASSIVE_STEP
-            passive_g = pb[of_g] + k[of_g] * (L_all - geo.length[of_g])
+            passive_g = pb[of_g] + k[of_g] * (L_all - L_b[of_g])
             A_g, bp_g = self._so_parts(R_all, passive_g, rows_c)
             b = tau[:, rows_c] - bp_g[gi]
             z = np.empty((q.shape[0], len(cols)))
@@ -491,12 +488,14 @@ class SampleModel:
         A, bp = self._so_parts(R, passive, rows)
         return A, tau[:, rows] - bp
 
-    def _update_geometry(self, q, q_base, L_base, R_base, base_row, candidates):
-        """The rows whose geometry differs from their base row's (the candidates with a
-        coordinate some muscle crosses changed), and their lengths (G, M) and moment
-        arms (G, M, n): the base row's, recomputed for the muscles crossing a changed
-        coordinate (rows with the same changed coordinates together, and such patterns
-        together where one call costs less than two, :func:`_call_groups`)."""
+    def _update_geometry(self, q, B, base_row, candidates):
+        """The geometry of the base rows ``B`` (lengths (T, M), moment arms (T, M, n)),
+        the other rows whose geometry differs from their base row's (the candidates
+        with a coordinate some muscle crosses changed) and theirs (G, M), (G, M, n): the
+        base row's, recomputed for the muscles crossing a changed coordinate. Rows with
+        the same changed coordinates are computed together, and such patterns (the base
+        rows, with every muscle, among them) share a call where one call costs less
+        than two (:func:`_call_groups`)."""
         if not hasattr(self, "_crossing"):
             from ..muscle_geometry import crossed_coordinates
 
@@ -505,32 +504,49 @@ class SampleModel:
                 cross[i, list(crossed_coordinates(self.model, muscle))] = True
             self._crossing = cross
             self._tables: dict = {}
-        changed = (q != q_base) & candidates[:, None]
+        changed = (q != q[B][base_row]) & candidates[:, None]
         relevant = changed & self._crossing.any(axis=0)[None, :]
         rows = np.flatnonzero(relevant.any(axis=1))
-        L = L_base[base_row[rows]]
-        R = R_base[base_row[rows]]
-        if rows.size == 0:
-            return rows, L, R
-        patterns, inverse = np.unique(relevant[rows], axis=0, return_inverse=True)
-        from ..muscle_geometry import path_table
-
-        inverse = inverse.ravel()
-        members = [np.flatnonzero((self._crossing[:, p]).any(axis=1)) for p in patterns]
-        for group in _call_groups([np.count_nonzero(inverse == k) for k in
-                                   range(len(patterns))], members):
+        every = np.arange(len(self.model.muscles))
+        # pattern 0: the base rows, every muscle; then the copies' patterns
+        frames, members = [B], [every]
+        if rows.size:
+            patterns, inverse = np.unique(relevant[rows], axis=0, return_inverse=True)
+            inverse = inverse.ravel()
+            for k, pattern in enumerate(patterns):
+                frames.append(rows[inverse == k])
+                members.append(np.flatnonzero(self._crossing[:, pattern].any(axis=1)))
+        results = {}
+        for group in _call_groups([f.size for f in frames], members):
             muscles = np.unique(np.concatenate([members[k] for k in group]))
-            key = tuple(muscles)
-            if key not in self._tables:
-                self._tables[key] = path_table(self.model, list(muscles))
-            sel = np.flatnonzero(np.isin(inverse, group))
-            geo = muscle_geometry(self.model, q[rows[sel]], table=self._tables[key])
-            for k in group:  # each row only its own pattern's muscles
-                mine = np.flatnonzero(inverse[sel] == k)
+            geo = muscle_geometry(self.model, q[np.concatenate([frames[k] for k in group])],
+                                  table=self._path_table_of(muscles))
+            at = 0
+            for k in group:
                 cols = np.searchsorted(muscles, members[k])
-                L[np.ix_(sel[mine], members[k])] = geo.length[np.ix_(mine, cols)]
-                R[np.ix_(sel[mine], members[k])] = geo.moment_arm[np.ix_(mine, cols)]
-        return rows, L, R
+                span = slice(at, at + frames[k].size)
+                at += frames[k].size
+                results[k] = (geo.length[span][:, cols], geo.moment_arm[span][:, cols])
+        L_b, R_b = results[0]
+        L = L_b[base_row[rows]]
+        R = R_b[base_row[rows]]
+        position = np.empty(q.shape[0], dtype=int)
+        position[rows] = np.arange(rows.size)
+        for k in range(1, len(frames)):  # each row only its own pattern's muscles
+            at = position[frames[k]]
+            L[np.ix_(at, members[k])], R[np.ix_(at, members[k])] = results[k]
+        return L_b, R_b, rows, L, R
+
+    def _path_table_of(self, muscles: np.ndarray):
+        """The path table of ``muscles`` (sorted indices), built once."""
+        if muscles.size == len(self.model.muscles):
+            return self._table()
+        key = tuple(muscles)
+        if key not in self._tables:
+            from ..muscle_geometry import path_table
+
+            self._tables[key] = path_table(self.model, list(muscles))
+        return self._tables[key]
 
     # ------------------------------------------------------------------ integrands
     def integrand(self, out: SampleOutputs) -> np.ndarray:
