@@ -71,12 +71,14 @@ def captured_walk():
 
 def run(body: str = "default", harmonics: int = 3, samples: int = 21,
         max_iterations: int = 60, criterion: str = "muscle-action",
-        out: Path | None = None) -> dict:
+        out: Path | None = None, **settings) -> dict:
     """Synthesise the half cycle on the ``"default"`` (adult) or ``"child"`` body."""
     from musclemotion.core.builtin_model import child_model, default_model
+    from musclemotion.core.builtin_model.anthropometry import CHILD_REFERENCE
 
     source, kin, (off, strike), contacts = captured_walk()
     model = default_model(**SUBJECT) if body == "default" else child_model()
+    stature = SUBJECT["height_m"] if body == "default" else CHILD_REFERENCE["stature_m"]
     start, end = boundary_states(kin.times, kin.q, off - BEFORE, strike + AFTER,
                                  qd=kin.qd, qdd=kin.qdd)
     notes = []
@@ -89,7 +91,7 @@ def run(body: str = "default", harmonics: int = 3, samples: int = 21,
     boundary = boundary_conditions(model, states[0], states[1], events=events,
                                    notes=tuple(dict.fromkeys(notes)))
     settings = SynthesisSettings(criterion=criterion, harmonics=harmonics, samples=samples,
-                                 max_iterations=max_iterations)
+                                 max_iterations=max_iterations, **settings)
     between = (kin.times >= start.time - 1e-9) & (kin.times <= end.time + 1e-9)
     # the captured motion on this body: the optimiser may start from it (initial="auto")
     moved = np.array([transfer_state(source, model, BoundaryState(
@@ -111,6 +113,9 @@ def run(body: str = "default", harmonics: int = 3, samples: int = 21,
         "captured_shape_m": sine_components(motion.times, captured),
         "pelvis_arch_m": arch(y),
         "com_lateral_sway_m": float(np.ptp(c[:, 2])),
+        # sway over stature: the child is smaller, so the paper's "greater swing" is
+        # compared in body sizes
+        "com_lateral_sway_per_height": float(np.ptp(c[:, 2]) / stature),
         "zmp_inside_fraction": motion.zmp_inside_fraction,
         "seconds": time.perf_counter() - began,
         "events": [(e.foot, e.kind, round(e.time - start.time, 3)) for e in boundary.events],
@@ -154,7 +159,8 @@ def main() -> None:
               f"{100 * shape['full_sine']:+.1f} cm; captured {100 * cap['half_sine']:+.1f} / "
               f"{100 * cap['full_sine']:+.1f} cm), RMS difference from "
               f"the captured pelvis {100 * r['pelvis_rms_difference_m']:.1f} cm; centre of mass "
-              f"sways {100 * r['com_lateral_sway_m']:.1f} cm sideways; ZMP inside at "
+              f"sways {100 * r['com_lateral_sway_m']:.1f} cm sideways "
+              f"({100 * r['com_lateral_sway_per_height']:.2f} % of its height); ZMP inside at "
               f"{100 * r['zmp_inside_fraction']:.0f} % of frames; {r['seconds']:.0f} s")
     print(f"motions written to {out}")
 

@@ -17,7 +17,7 @@ from musclemotion.core.synthesis.contact import full_state
 from musclemotion.core.synthesis.criteria import SampleModel
 from musclemotion.core.synthesis.forces import BARRIER, smooth_forces
 from musclemotion.core.synthesis.layout import build_layout, sample_times
-from musclemotion.core.synthesis.objective import Objective
+from musclemotion.core.synthesis.objective import Objective, StabilityConstraints
 from musclemotion.core.synthesis.phases import GaitEvent, foot_chains, support_phases
 from musclemotion.core.synthesis.state import MotionEvaluator
 from musclemotion.core.zmp import contact_point_positions, default_feet
@@ -39,7 +39,8 @@ def body():
     return default_model()
 
 
-def _problem(model, criterion, events=(), harmonics=2, samples=9, end_angles=None):
+def _problem(model, criterion, events=(), harmonics=2, samples=9, end_angles=None,
+             free_accelerations=False):
     bent = dict(hip_flexion_r=15, hip_flexion_l=15, knee_angle_r=-30, knee_angle_l=-30,
                 ankle_angle_r=10, ankle_angle_l=10)
     q0 = _posture(model, **bent)
@@ -58,7 +59,8 @@ def _problem(model, criterion, events=(), harmonics=2, samples=9, end_angles=Non
     arms = [model.coordinate_index(f"{j}_{s}") for s in "rl"
             for j in ("arm_flex", "arm_add", "arm_rot", "elbow_flex")]
     layout = build_layout(model, chains, phases, harmonics,
-                          tuple(arms) + (model.coordinate_index("neck_flexion"),))
+                          tuple(arms) + (model.coordinate_index("neck_flexion"),),
+                          free_accelerations=free_accelerations)
     evaluator = MotionEvaluator(layout, bc)
     grid = evaluator.grid(sample_times(0.0, 0.4, samples, layout.switch_times))
     return evaluator, sm, grid, layout
@@ -100,6 +102,58 @@ def test_gradient_through_a_swing(body) -> None:
     assert any(seg.start_source[0] == "switch" for seg in layout.segments)
     x = 0.3 * np.random.default_rng(2).normal(size=layout.n_unknowns)
     _check(Objective(evaluator, sm, grid, stage="criterion", reference=1.0), x, count=10)
+
+
+def test_free_boundary_accelerations(body) -> None:
+    """With free boundary accelerations every segment with a boundary end gets one more
+    unknown per such end; whatever the unknowns, positions and velocities at both ends are
+    the boundary states' while the accelerations move; the gradient still matches central
+    differences (a swing included)."""
+    events = (GaitEvent(0.1, "right", "off"), GaitEvent(0.3, "right", "strike"))
+    fixed = _problem(body, "torque", events=events)[3]
+    evaluator, sm, grid, layout = _problem(body, "torque", events=events,
+                                           free_accelerations=True)
+    ends = sum(sum(seg.free_acceleration) for seg in layout.segments)
+    assert ends > 0 and layout.n_unknowns == fixed.n_unknowns + ends
+    for seg in layout.segments:  # a swing's ends at the events keep the closed chain's
+        for k, source in enumerate((seg.start_source, seg.end_source)):
+            free = source[0] == "boundary" and seg.coordinate not in layout.frozen
+            assert seg.free_acceleration[k] == free
+    x = 0.3 * np.random.default_rng(6).normal(size=layout.n_unknowns)
+    state, _ = evaluator.evaluate(grid, layout.scale * x)
+    bc = evaluator.boundary
+    free = [seg.coordinate for seg in layout.segments if any(seg.free_acceleration)
+            and not grid.dependent[0, seg.coordinate]]
+    for row, end in ((0, bc.start), (-1, bc.end)):
+        assert np.allclose(state.q[row, free], end.q[free], atol=1e-10)
+        assert np.allclose(state.qd[row, free], end.qd[free], atol=1e-9)
+    assert np.abs(state.qdd[0, free] - bc.start.qdd[free]).max() > 1e-3
+    _check(Objective(evaluator, sm, grid, stage="criterion", reference=1.0), x, count=10)
+
+
+def test_gauss_newton_residual_jacobians(body) -> None:
+    """The per-sample ZMP distances and penalties the Gauss-Newton stages use
+    (StabilityConstraints) have the Jacobians of central differences, and their parts sum
+    to the totals."""
+    evaluator, sm, grid, layout = _problem(body, "torque",
+                                           events=(GaitEvent(0.1, "right", "off"),),
+                                           end_angles={"hip_flexion_r": 50},
+                                           free_accelerations=True)
+    constraints = StabilityConstraints(evaluator, sm, grid, margin=0.005)
+    x = 0.3 * np.random.default_rng(7).normal(size=layout.n_unknowns)
+    constraints.accept(x)
+    e = constraints.evaluate(x)
+    assert e["P"] == pytest.approx(e["Pt"].sum()) and np.allclose(e["dP"], e["dPt"].sum(0))
+    step = 1e-5
+    for i in np.random.default_rng(8).choice(x.size, size=6, replace=False):
+        xp, xm = x.copy(), x.copy()
+        xp[i] += step
+        xm[i] -= step
+        ep, em = constraints.evaluate(xp), constraints.evaluate(xm)
+        for key, d in (("g", "dg"), ("Pt", "dPt")):
+            fd = (ep[key] - em[key]) / (2 * step)
+            scale = max(np.abs(e[d]).max(), 1e-12)
+            assert np.abs(e[d][:, i] - fd).max() <= 2e-3 * scale + 1e-10, (key, i)
 
 
 def test_stability_gradient(body) -> None:

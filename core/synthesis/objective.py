@@ -242,9 +242,6 @@ class Objective:
         x = np.asarray(x, dtype=float)
         ev = self._cache.get(x.tobytes()) or self.evaluate(x, gradient=False)
         self.grid.guess = ev.per_sample["_state"].q.copy()
-        sw = ev.per_sample.get("_switch")
-        if sw is not None and self.evaluator.switch is not None:
-            self.evaluator.switch.guess = sw.q.copy()
         return ev
 
     def __call__(self, x: np.ndarray) -> tuple[float, np.ndarray]:
@@ -332,5 +329,3 @@ class StabilityConstraints:
         """Warm-start the closed-chain IK from the solution at ``x``."""
         ev = self.evaluate(x)
         self.grid.guess = ev["state"].q.copy()
-        if ev["switch"] is not None and self.evaluator.switch is not None:
-            self.evaluator.switch.guess = ev["switch"].q.copy()

@@ -37,7 +37,7 @@ from ..errors import Cancelled
 from ..progress import CancelToken, ProgressCallback, no_progress
 from .objective import STABILITY_PULL, Objective, StabilityConstraints
 
-__all__ = ["STALL", "StageReport", "run_gauss_newton", "run_stage"]
+__all__ = ["STALL", "StageReport", "run_gauss_newton", "run_projection", "run_stage"]
 
 #: The criterion stage ends when five iterations improved the objective by less than
 #: this fraction of its starting value.
@@ -45,6 +45,8 @@ STALL = 1e-3
 STALL_ITERATIONS = 5
 #: The stabilisation's excursions are counted in this unit, m.
 MARGIN_UNIT = 0.01
+#: How far the final projection may move each unknown (optimiser units).
+PROJECTION_RADIUS = 3.0
 #: Added under the square root of the penalties, so that its derivative stays finite.
 PENALTY_FLOOR = 1e-12
 
@@ -249,6 +251,77 @@ def run_gauss_newton(constraints: StabilityConstraints, anchor: np.ndarray, *,
         x = state["best"][1]  # trf returns its last iterate; the best seen is as good
     end = constraints.evaluate(x)
     return StageReport(stage, x, float(np.max(start["g"])), float(np.max(end["g"])),
+                       state["iterations"], constraints.evaluations - evaluations0,
+                       time.perf_counter() - began, message,
+                       {"max_zmp_distance_m": float(np.max(end["g"])), "penalty": end["P"]})
+
+
+def run_projection(constraints: StabilityConstraints, anchor: np.ndarray, x0: np.ndarray, *,
+                   max_iterations: int = 40, radius: float = PROJECTION_RADIUS, stop=None,
+                   progress: ProgressCallback = no_progress,
+                   cancel: CancelToken | None = None) -> StageReport:
+    """Finish a stabilisation that Gauss-Newton left just short: the nearest coefficients
+    to ``anchor`` (plus the penalties) with ``g_t + margin <= 0`` at every sample, by
+    SLSQP from ``x0`` within a box of ``radius`` optimiser units.
+
+    Near the stable set the linearised constraints are accurate, and SLSQP meets them
+    all at once where Gauss-Newton on the squared excursions converges slowly (the
+    samples change between active and inactive from step to step). The result is taken
+    only where it is better (fewer samples out, or the largest excursion smaller).
+
+    Raises
+    ------
+    Cancelled
+    """
+    cancel = cancel or constraints.cancel
+    began = time.perf_counter()
+    anchor = np.asarray(anchor, dtype=float)
+    x0 = np.asarray(x0, dtype=float)
+    state = {"iterations": 0, "message": "", "x": None}
+
+    def objective(x):
+        d = x - anchor
+        return 0.5 * STABILITY_PULL * float(d @ d) + constraints.evaluate(x)["P"]
+
+    def gradient(x):
+        return STABILITY_PULL * (x - anchor) + constraints.evaluate(x)["dP"]
+
+    def callback(intermediate_result):
+        state["iterations"] += 1
+        progress(state["iterations"], max_iterations, "stability")
+        x = np.asarray(getattr(intermediate_result, "x", intermediate_result), dtype=float)
+        if cancel.cancelled:
+            state["message"] = "cancelled"
+            raise StopIteration
+        constraints.accept(x)
+        if stop is not None and stop(x):
+            state["message"] = "stopped: goal reached"
+            state["x"] = x.copy()
+            raise StopIteration
+
+    start = constraints.evaluate(x0)
+    constraints.accept(x0)
+    evaluations0 = constraints.evaluations
+    result = minimize(objective, x0, jac=gradient, method="SLSQP",
+                      bounds=[(v - radius, v + radius) for v in x0],
+                      constraints=[{"type": "ineq",
+                                    "fun": lambda x: -(constraints.evaluate(x)["g"]
+                                                       + constraints.margin),
+                                    "jac": lambda x: -constraints.evaluate(x)["dg"]}],
+                      callback=callback,
+                      options={"maxiter": int(max_iterations), "ftol": 1e-10})
+    if state["message"] == "cancelled" or cancel.cancelled:
+        raise Cancelled()
+    x = state["x"] if state["x"] is not None else np.asarray(result.x, dtype=float)
+    end = constraints.evaluate(x) if np.all(np.isfinite(x)) else None
+    worse = (end is None or not np.isfinite(end["P"])
+             or np.max(end["g"] + constraints.margin) > np.max(start["g"] + constraints.margin)
+             or end["P"] > start["P"] + 1e-3)
+    message = state["message"] or str(result.message)
+    if worse:
+        x, end = x0, start
+        message += "; no improvement, the Gauss-Newton result kept"
+    return StageReport("stability", x, float(np.max(start["g"])), float(np.max(end["g"])),
                        state["iterations"], constraints.evaluations - evaluations0,
                        time.perf_counter() - began, message,
                        {"max_zmp_distance_m": float(np.max(end["g"])), "penalty": end["P"]})

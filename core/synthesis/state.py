@@ -244,20 +244,23 @@ class MotionEvaluator:
                                                  targets.take(moved), damping[moved])
         return State(q, qd, qdd, residual, J, bias, damping, JL)
 
-    def switch_state(self, coefficients: np.ndarray, update: bool = False) -> State | None:
-        """The closed-chain state at the contact events (None without events); with
-        ``update`` it becomes the switch grid's next guess."""
+    def switch_state(self, coefficients: np.ndarray) -> State | None:
+        """The closed-chain state at the contact events (None without events).
+
+        Always solved from the same starting guess (the straight line between the
+        postures), never warm-started: at a foot-off the stance knee is often nearly
+        straight, where the closed chain's solution depends on where its IK starts (0.04
+        rad of knee angle, measured on the kick), and the switch state fixes the whole
+        swing trajectory -- so that every grid (the optimiser's, the output times) sees
+        the same swing for the same coefficients."""
         if self.switch is None:
             return None
         z = self.independent(self.switch, coefficients, None)
-        state = self.solve(self.switch, z)
-        if update:
-            self.switch.guess = state.q
-        return state
+        return self.solve(self.switch, z)
 
     def evaluate(self, g: EvalGrid, coefficients: np.ndarray) -> tuple[State, State | None]:
         """The state on grid ``g`` and at the switches; updates ``g``'s warm start."""
-        switch = self.switch_state(coefficients, update=True)
+        switch = self.switch_state(coefficients)
         z = self.independent(g, coefficients, switch)
         state = self.solve(g, z)
         g.guess = state.q

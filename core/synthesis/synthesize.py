@@ -34,7 +34,7 @@ from .criteria import DEFAULT_CRITERION, SampleModel
 from .initial import fit_to_motion
 from .layout import build_layout, sample_times
 from .objective import Objective, StabilityConstraints
-from .optimise import StageReport, run_gauss_newton, run_stage
+from .optimise import StageReport, run_gauss_newton, run_projection, run_stage
 from .phases import foot_chains, free_coordinates, support_phases, trunk_coordinates
 from .result import SynthesisResult, analyse_motion
 from .stabilise import stabilise_posture
@@ -88,6 +88,8 @@ class SynthesisSettings:
         the accelerations at the two ends to the optimiser (unknowns of every coordinate
         not frozen), "given" holds them at the boundary states' (the capture's filtered
         accelerations, or zero for postures at rest).
+    stability_evaluations : int
+        Residual evaluations of each Gauss-Newton round of the motion's stabilisation.
     balance_weight : float
         Weight of the stability term in the criterion stage (:mod:`.objective`). The paper
         optimises the criterion alone and stabilises afterwards (0); from an optimum far
@@ -109,6 +111,7 @@ class SynthesisSettings:
     gauss_newton: bool = True
     balance_weight: float = 0.1
     boundary_accelerations: str = "free"
+    stability_evaluations: int = 60
 
 
 def _frozen(model: BodyModel, settings: SynthesisSettings, chains) -> tuple[int, ...]:
@@ -144,6 +147,7 @@ def _stabilise_motion(evaluator, samples, grid, out_grid, x_opt, analysis, stage
     x = x_opt
     g = grid
     extra: dict[float, float] = {}  # time -> margin added there, m
+    best = None  # ((frames out, largest excursion), x): a round may make things worse
 
     def key(t: float) -> float:
         return round(float(t), 9)
@@ -162,15 +166,23 @@ def _stabilise_motion(evaluator, samples, grid, out_grid, x_opt, analysis, stage
                                       progress=progress, cancel=cancel)
             stages.append(report)
             x = report.x
+            if not inside(x):  # then the constraints met at once, from near the set
+                report = run_projection(constraints, x_opt, x, stop=inside,
+                                        progress=progress, cancel=cancel)
+                stages.append(report)
+                x = report.x
         on_grid = analysis(g, x).stability
         out = analysis(out_grid, x).stability
+        score = (int((~out.inside).sum()), float(out.distance.max(initial=0.0)))
+        if best is None or score < best[0]:
+            best = (score, x)
         if on_grid.inside.all() and out.inside.all():
             break
         for st, times in ((on_grid, g.times), (out, out_grid.times)):
             for t, d in zip(times[~st.inside], st.distance[~st.inside], strict=True):
                 extra[key(t)] = extra.get(key(t), 0.0) + float(d) + margin
         g = _grid_like(evaluator, g, np.union1d(g.times, out_grid.times[~out.inside]))
-    return x
+    return best[1]
 
 
 def synthesize(model: BodyModel, boundary: BoundaryConditions,
@@ -318,8 +330,10 @@ def synthesize(model: BodyModel, boundary: BoundaryConditions,
     S_before = before.S
     if settings.stabilise:
         x = _stabilise_motion(evaluator, samples, grid, out_grid, x_opt, analysis, stages,
-                              settings.margin, 2 * side, progress, cancel)
+                              settings.margin, settings.stability_evaluations, progress,
+                              cancel)
         after = analysis(grid, x)
+        crit._cache.clear()  # evaluated from the IK solution of ``after``, not a cached one
         criterion_value = crit.evaluate(x, gradient=False).parts["criterion"]
     else:
         after = before

@@ -1,0 +1,124 @@
+"""The stabilisation's pieces: the smooth support polygon against the exact one, the
+boundary posture's adjustment, and a stabilised motion checked at dense output times."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from musclemotion.core.builtin_model import default_model
+from musclemotion.core.synthesis import SynthesisSettings, synthesize
+from musclemotion.core.synthesis.boundary import BoundaryState, boundary_conditions
+from musclemotion.core.synthesis.criteria import SampleModel
+from musclemotion.core.synthesis.phases import GaitEvent, foot_chains
+from musclemotion.core.synthesis.stabilise import posture_zmp, stabilise_posture
+from musclemotion.core.synthesis.support import smooth_signed_distance
+from musclemotion.core.zmp import contact_point_positions, default_feet
+
+DEG = np.pi / 180
+UP = np.array([0.0, 1.0, 0.0])
+
+
+def _foot(rng, heights):
+    """Six sole points of a 25 x 10 cm foot, at random in-plane offsets and the given
+    heights, shape (1, 6, 3)."""
+    corners = np.array([[0, 0], [0.25, 0], [0.25, 0.1], [0, 0.1], [0.12, 0.0], [0.12, 0.1]])
+    p = np.zeros((1, 6, 3))
+    p[0, :, 0] = corners[:, 0] + 0.002 * rng.normal(size=6)
+    p[0, :, 2] = corners[:, 1] + 0.002 * rng.normal(size=6)
+    p[0, :, 1] = heights
+    return p
+
+
+def test_a_point_rising_through_the_tolerance_leaves_the_smooth_polygon() -> None:
+    """The exact polygon counts a sole point while it is within the contact tolerance
+    (3 cm); the smooth one lets it go over the last 5 mm below: from the tolerance on, a
+    raised heel leaves the smooth distance as if its points were not there at all (to
+    0.1 mm), and well below it, as if they were on the floor."""
+    rng = np.random.default_rng(0)
+    tol = 0.03
+    zmps = np.column_stack([rng.uniform(-0.05, 0.3, 300), np.zeros(300),
+                            rng.uniform(-0.05, 0.15, 300)])
+    heel = np.array([True, False, False, True, False, False])
+    flat = _foot(rng, np.zeros(6))
+
+    def smooth(points, keep):
+        z = zmps
+        P = np.repeat(points[:, keep], z.shape[0], axis=0)
+        return smooth_signed_distance(z, P, P @ UP, np.ones(P.shape[:2], bool), 0.0, tol, UP)
+
+    without_heel = smooth(flat, ~heel)
+    on_floor = smooth(flat, np.ones(6, bool))
+    for height in (tol, tol + 0.005, 0.06):
+        raised = flat.copy()
+        raised[0, heel, 1] = height
+        assert np.abs(smooth(raised, np.ones(6, bool)) - without_heel).max() < 1e-4, height
+    low = flat.copy()
+    low[0, heel, 1] = tol - 0.01
+    assert np.abs(smooth(low, np.ones(6, bool)) - on_floor).max() < 1e-9
+
+
+@pytest.fixture(scope="module")
+def body():
+    return default_model()
+
+
+def _stance(model, hip, knee=25.0, adduction=4.0):
+    q = np.array([c.default for c in model.coordinates])
+    for side in "rl":
+        q[model.coordinate_index(f"hip_adduction_{side}")] = adduction * DEG
+        q[model.coordinate_index(f"hip_flexion_{side}")] = hip * DEG
+        q[model.coordinate_index(f"knee_angle_{side}")] = -knee * DEG
+        q[model.coordinate_index(f"ankle_angle_{side}")] = (knee - hip) * DEG
+    pos, _ = contact_point_positions(model, q[None], default_feet(model))
+    q[model.coordinate_index("pelvis_ty")] -= float(pos[0, :, 1].min())
+    return q
+
+
+def test_an_unstable_posture_is_adjusted_quickly(body) -> None:
+    """On the left foot with the right leg raised forward the ZMP is outside; the
+    adjustment (pelvis and trunk move, the support leg follows) puts it the margin inside,
+    in well under a second (the whole gradient in one batch of postures)."""
+    q = _stance(body, 4.0)
+    q[body.coordinate_index("hip_flexion_r")] = 60 * DEG
+    q[body.coordinate_index("knee_angle_r")] = -30 * DEG
+    q[body.coordinate_index("hip_adduction_r")] = 0.0
+    n = body.n_coordinates
+    state = BoundaryState(0.5, q, np.zeros(n), np.zeros(n))
+    feet = default_feet(body)
+    chains, _ = foot_chains(body, feet, q)
+    sm = SampleModel(body, feet, 0.0, "torque", q_reference=q,
+                     contact_bodies=tuple(c.contact_body for c in chains))
+    before, _, _ = posture_zmp(sm, chains, state, (False, True))
+    began = time.perf_counter()
+    adjusted = stabilise_posture(sm, chains, state, (False, True), "end", margin=0.005)
+    seconds = time.perf_counter() - began
+    assert before > 0.0 and adjusted.needed
+    assert adjusted.distance_after <= -0.005 + 1e-6
+    assert np.allclose(adjusted.state.q[body.coordinate_index("hip_flexion_r")], 60 * DEG)
+    assert seconds < 2.0
+
+
+def test_the_motion_is_stable_at_every_output_frame(body) -> None:
+    """A stabilised kick-like motion (the right foot off at 0.1 s) evaluated at 61 output
+    times, three times denser than the optimiser's samples (with 11 samples, measured:
+    the ZMP leaves between them at 5 of 61 frames): the ZMP is inside the support
+    area at every one of them, and the postures and velocities are met at both ends."""
+    q0 = _stance(body, 4.0)
+    q1 = q0.copy()
+    q1[body.coordinate_index("hip_flexion_r")] = 40 * DEG
+    q1[body.coordinate_index("knee_angle_r")] = -40 * DEG
+    q1[body.coordinate_index("hip_adduction_r")] = 0.0
+    n = body.n_coordinates
+    bc = boundary_conditions(body, BoundaryState(0.0, q0, np.zeros(n), np.zeros(n)),
+                             BoundaryState(0.5, q1, np.zeros(n), np.zeros(n)),
+                             events=(GaitEvent(0.1, "right", "off"),),
+                             initial_contact=(True, True))
+    result = synthesize(body, bc, SynthesisSettings(criterion="torque", harmonics=2,
+                                                    samples=21, max_iterations=15),
+                        output_times=np.linspace(0.0, 0.5, 61))
+    assert result.motion.zmp_inside_fraction == 1.0, result.warnings
+    for end in result.boundary_errors().values():
+        assert end["position_deg"] < 0.1 and end["velocity_deg_s"] < 1.0
