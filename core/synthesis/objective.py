@@ -289,7 +289,8 @@ class StabilityConstraints:
 
     def _outputs(self, q, qd, qdd, contact, residual, load_jacobian=None, copies=None):
         sm = self.samples
-        out = sm.evaluate(q, qd, qdd, contact, muscles=False, load_jacobian=load_jacobian)
+        out = sm.evaluate(q, qd, qdd, contact, muscles=False, load_jacobian=load_jacobian,
+                          copies=copies)
         g = smooth_signed_distance(out.zmp, out.sole, out.sole @ sm.up, contact[:, sm._owner],
                                    sm.floor, sm.tolerance, sm.up)
         return {"g": g, "P": sm.penalty(q, out, residual, contact)}
