@@ -450,3 +450,17 @@ def _muscle_forces(model, kin, tau, settings, cancel):
 def marker_weights_for(names: Sequence[str], weights: Mapping[str, float] | None):
     """The weights of ``names`` (1 where not given)."""
     return np.array([1.0 if weights is None else float(weights.get(n, 1.0)) for n in names])
+
+
+def residual_about_root(result: AnalysisResult) -> np.ndarray:
+    """The pelvis residual ``[moment; force]`` (T, 6) with the moment about the origin of
+    the body hanging from ground (the pelvis), N m and N, in ground."""
+    from .kinematics import body_transforms
+
+    model = result.model
+    roots = [j.child for j in model.joints if j.parent == 0]
+    out = np.array(result.residual, dtype=float)
+    if roots and out.size:
+        origin = body_transforms(model, result.kinematics.q)[:, roots[0], :3, 3]
+        out[:, :3] -= np.cross(origin, out[:, 3:])
+    return out

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from musclemotion.core.pipeline import AnalysisResult
+from musclemotion.core.pipeline import AnalysisResult, residual_about_root
 
 GREEN, AMBER, RED, INFO = "green", "amber", "red", "info"
 
@@ -152,20 +152,6 @@ def com_height(result: AnalysisResult) -> float:
 
     com = center_of_mass(result.model, result.kinematics.q)
     return float(np.mean(com @ _up(result)) - result.balance.ground_height)
-
-
-def residual_about_root(result: AnalysisResult) -> np.ndarray:
-    """The pelvis residual ``[moment; force]`` (T, 6) with the moment about the origin of
-    the body hanging from ground (the pelvis), N m and N, in ground."""
-    from musclemotion.core.kinematics import body_transforms
-
-    model = result.model
-    roots = [j.child for j in model.joints if j.parent == 0]
-    out = np.array(result.residual, dtype=float)
-    if roots and out.size:
-        origin = body_transforms(model, result.kinematics.q)[:, roots[0], :3, 3]
-        out[:, :3] -= np.cross(origin, out[:, 3:])
-    return out
 
 
 def graded_frames(result: AnalysisResult) -> np.ndarray:

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from musclemotion.core.pipeline import AnalysisResult
+from musclemotion.core.pipeline import AnalysisResult, residual_about_root
 
 from .atomic import atomic_open
 from .storage import Table, write_storage
@@ -83,6 +83,9 @@ def summary(result: AnalysisResult, start_time_s: float = 0.0) -> dict:
         "unused_markers": list(ik.unused_markers),
         "residual_force_rms_n": _rms(np.linalg.norm(residual[:, 3:], axis=1)),
         "residual_moment_rms_nm": _rms(np.linalg.norm(residual[:, :3], axis=1)),
+        # about the pelvis origin, where OpenSim reports pelvis moments and the app grades
+        "residual_moment_about_pelvis_rms_nm": _rms(np.linalg.norm(
+            residual_about_root(result)[:, :3], axis=1)),
         "ground_reactions": result.ground.source,
         "zmp_cop_distance_rms_m": _rms(zmp_cop[np.isfinite(zmp_cop)]),
         "zmp_inside_fraction": float(np.mean(s.inside[s.in_contact])) if s.in_contact.any()
