@@ -143,7 +143,8 @@ def _stabilise_motion(evaluator, samples, grid, out_grid, x_opt, analysis, stage
     the smooth polygon the optimiser sees (:func:`.support.smooth_signed_distance`) is
     larger than the exact one, as along the long edges of a double-support polygon -- those
     times join the grid with their margin raised by the exact excursion, and S is
-    minimised again (at most :data:`REFINEMENTS` times)."""
+    minimised again (at most :data:`REFINEMENTS` times, and only while the motion is
+    stable on the samples it was stabilised on)."""
     x = x_opt
     g = grid
     extra: dict[float, float] = {}  # time -> margin added there, m
@@ -178,6 +179,8 @@ def _stabilise_motion(evaluator, samples, grid, out_grid, x_opt, analysis, stage
             best = (score, x)
         if on_grid.inside.all() and out.inside.all():
             break
+        if not on_grid.inside.all():
+            break  # not stable on its own samples: more samples will not make it so
         for st, times in ((on_grid, g.times), (out, out_grid.times)):
             for t, d in zip(times[~st.inside], st.distance[~st.inside], strict=True):
                 extra[key(t)] = extra.get(key(t), 0.0) + float(d) + margin
