@@ -44,6 +44,8 @@ __all__ = ["REFINEMENTS", "SynthesisSettings", "synthesize"]
 
 #: Penalties (per unit time, :mod:`.criteria`) below which a motion counts as feasible.
 FEASIBLE_PENALTY = 1e-6
+#: A smooth excursion beyond the margin below this counts as removed, m.
+REACHED_TOLERANCE = 2e-3
 #: Times the stabilisation's grid is refined with the output times where the ZMP is out.
 REFINEMENTS = 2
 
@@ -143,8 +145,8 @@ def _stabilise_motion(evaluator, samples, grid, out_grid, x_opt, analysis, stage
     the smooth polygon the optimiser sees (:func:`.support.smooth_signed_distance`) is
     larger than the exact one, as along the long edges of a double-support polygon -- those
     times join the grid with their margin raised by the exact excursion, and S is
-    minimised again (at most :data:`REFINEMENTS` times, and only while the motion is
-    stable on the samples it was stabilised on)."""
+    minimised again (at most :data:`REFINEMENTS` times, and only while the optimiser
+    removed the excursions it saw: where it could not, more samples will not help)."""
     x = x_opt
     g = grid
     extra: dict[float, float] = {}  # time -> margin added there, m
@@ -157,6 +159,7 @@ def _stabilise_motion(evaluator, samples, grid, out_grid, x_opt, analysis, stage
         def inside(xx, g=g) -> bool:
             return bool(analysis(g, xx).stability.inside.all())
 
+        reached = None
         if not inside(x):
             # the paper: S minimised from the optimum (Gauss-Newton on its excursions)
             margins = margin + np.array([extra.get(key(t), 0.0) for t in g.times])
@@ -172,6 +175,8 @@ def _stabilise_motion(evaluator, samples, grid, out_grid, x_opt, analysis, stage
                                         progress=progress, cancel=cancel)
                 stages.append(report)
                 x = report.x
+            excursion = constraints.evaluate(x)["g"] + constraints.margin
+            reached = bool(np.max(excursion) <= REACHED_TOLERANCE) or inside(x)
         on_grid = analysis(g, x).stability
         out = analysis(out_grid, x).stability
         score = (int((~out.inside).sum()), float(out.distance.max(initial=0.0)))
@@ -179,8 +184,8 @@ def _stabilise_motion(evaluator, samples, grid, out_grid, x_opt, analysis, stage
             best = (score, x)
         if on_grid.inside.all() and out.inside.all():
             break
-        if not on_grid.inside.all():
-            break  # not stable on its own samples: more samples will not make it so
+        if reached is False:
+            break  # the smooth excursions were not removed: more samples will not help
         for st, times in ((on_grid, g.times), (out, out_grid.times)):
             for t, d in zip(times[~st.inside], st.distance[~st.inside], strict=True):
                 extra[key(t)] = extra.get(key(t), 0.0) + float(d) + margin
