@@ -8,6 +8,8 @@ same floating-point algorithm; observed differences are below 1e-11 m).
 
 from __future__ import annotations
 
+import zlib
+
 import numpy as np
 import pytest
 
@@ -233,7 +235,8 @@ def test_against_opensim(kind, dims, quadrant, method, extra):
     """Random segments around the object, placed by a rotated and shifted wrap frame."""
     osim = pytest.importorskip("opensim")
     rotation, translation = (0.3, -0.2, 0.5), np.array([0.01, 0.02, -0.03])
-    rng = np.random.default_rng(abs(hash((kind, quadrant, method))) % 2**32)
+    # a seed of the case's own (str hashes change from run to run with PYTHONHASHSEED)
+    rng = np.random.default_rng(zlib.crc32(f"{kind} {quadrant} {method}".encode()))
     n, scale = 80, (0.15 if kind == "torus" else 0.12)
     q1 = rng.uniform(-scale, scale, (n, 3))
     q2 = rng.uniform(-scale, scale, (n, 3))
