@@ -7,7 +7,9 @@ Files, each written atomically (a reader never sees a half-written one):
 - ``inverse_dynamics.sto``: ``<coordinate>_moment`` / ``<coordinate>_force``, N m / N;
 - ``zmp.sto``: ``zmp_x/y/z`` (m), ``inside_support`` (0/1), ``stability`` (N m),
   ``com_x/y/z`` (m);
-- ``muscle_forces.sto`` (N) and ``activations.sto`` where muscles were computed;
+- ``muscle_forces.sto`` (N) and ``activations.sto`` where muscles were computed (where
+  they were not, such files of an earlier synthesis into the same folder are removed: they
+  would describe another motion);
 - ``summary.json``: :meth:`SynthesisResult.summary` with ``time_offset_s`` and any extra
   entries.
 
@@ -26,6 +28,8 @@ from .storage import Table, write_storage
 
 #: The files :func:`write_synthesis` always writes (muscle files only with muscles).
 SYNTHESIS_FILES = ("synthesized.mot", "inverse_dynamics.sto", "zmp.sto", "summary.json")
+#: The files :func:`write_synthesis` writes only where the motion has muscle forces.
+MUSCLE_FILES = ("muscle_forces.sto", "activations.sto")
 
 
 def write_synthesis(result, out_dir: str | Path, clock: float = 0.0,
@@ -37,7 +41,8 @@ def write_synthesis(result, out_dir: str | Path, clock: float = 0.0,
     result : SynthesisResult
         From :func:`musclemotion.core.synthesis.synthesize`.
     out_dir : str or Path
-        Created if missing; files already there with the same names are replaced.
+        Created if missing; files already there with the same names are replaced, and
+        :data:`MUSCLE_FILES` removed where the motion has no muscle forces.
     clock : float
         Added to the motion's times (s) to put them on the capture's clock.
     extra_summary : dict, optional
@@ -79,6 +84,9 @@ def write_synthesis(result, out_dir: str | Path, clock: float = 0.0,
         store("activations.sto",
               Table(t, names, np.column_stack([mus.activation, mus.actuator_control])),
               "Static Optimization")
+    else:
+        for name in MUSCLE_FILES:
+            (out / name).unlink(missing_ok=True)
     info = result.summary()
     info["time_offset_s"] = clock
     if extra_summary:

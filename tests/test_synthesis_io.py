@@ -127,3 +127,20 @@ def test_write_synthesis(result, inputs, tmp_path):
         write_synthesis(result, out, clock, {"bad": {1j: 2}})
     assert (out / "summary.json").read_text() == before
     assert not [p for p in out.iterdir() if p.name.startswith(".")]
+
+
+def test_write_synthesis_removes_muscle_files_of_an_earlier_motion(result, tmp_path):
+    """A motion without muscle forces written over one with them leaves no muscle files
+    (they would describe the earlier motion)."""
+    import dataclasses
+
+    from musclemotion.io.synthesis_results import MUSCLE_FILES
+
+    assert result.motion.muscles is not None  # the sample's model has muscles
+    out = tmp_path / "out"
+    first = {p.name for p in write_synthesis(result, out)}
+    assert set(MUSCLE_FILES) <= first
+    bare = dataclasses.replace(result, motion=dataclasses.replace(result.motion, muscles=None))
+    second = {p.name for p in write_synthesis(bare, out)}
+    assert second == set(SYNTHESIS_FILES)
+    assert sorted(p.name for p in out.iterdir()) == sorted(second)
