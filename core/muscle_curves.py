@@ -78,11 +78,6 @@ def _horner(u: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return value * u + c[..., 0], slope
 
 
-def _bezier(u: np.ndarray, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Quintic Bezier value and d/du at ``u`` for control points ``pts`` (..., 6)."""
-    return _horner(u, pts @ _POWER.T)
-
-
 def _corner(x0, y0, dydx0, x1, y1, dydx1, curviness) -> tuple[np.ndarray, np.ndarray]:
     """``SegmentedQuinticBezierToolkit::calcQuinticBezierCornerControlPoints``."""
     if abs(dydx0 - dydx1) > math.sqrt(np.finfo(float).eps):
