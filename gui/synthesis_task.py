@@ -201,8 +201,9 @@ def run_synthesis(result: AnalysisResult, capture: Capture, options: SynthesisOp
                                           qdd=kin.qdd)
     feet = default_feet(model)
     events, origin = contact_events(options, capture, result, feet, start.time, end.time)
-    conditions = boundary.boundary_conditions(model, start, end, feet=feet, events=events,
-                                              notes=(f"contact events: {origin}",))
+    conditions = boundary.boundary_conditions(
+        model, start, end, feet=feet, events=events, notes=(f"contact events: {origin}",),
+        floor=result.balance.ground_height if capture.force_plates else None)
     inside = (kin.times >= start.time - 1e-9) & (kin.times <= end.time + 1e-9)
     settings = SynthesisSettings(criterion=options.criterion, harmonics=options.harmonics,
                                  samples=options.samples, stabilise=options.stabilise,

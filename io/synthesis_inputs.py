@@ -146,7 +146,8 @@ def load_synthesis_inputs(
     else:
         found, origin = (), "none (no events, plates or loads)"
     boundary = boundary_conditions(body, start, end, feet=feet, events=found,
-                                   notes=(f"contact events: {origin}",) + source["notes"])
+                                   notes=(f"contact events: {origin}",) + source["notes"],
+                                   floor=source.get("floor"))
     frames = times[(times >= start.time - 1e-9) & (times <= end.time + 1e-9)]
     return SynthesisInputs(model=body, boundary=boundary, reference=(times, q),
                            frames=frames, clock=clock, notes=source["notes"],
@@ -213,6 +214,8 @@ def _read_motion(path: Path, t_from: float, t_to: float, model, grf, external_lo
     return {"model": body, "times": kin.times, "q": kin.q, "qd": kin.qd, "qdd": kin.qdd,
             "clock": 0.0, "events": capture.events, "contacts": analysis.ground.contacts,
             "loads": capture.external_loads,
+            # the plates' surface is the floor (a fitted toe may sit below it)
+            "floor": analysis.balance.ground_height if capture.force_plates else None,
             "notes": (f"postures by inverse kinematics of {path} "
                       f"({1000 * float(np.nanmean(analysis.ik.rms_error)):.1f} mm RMS)",)
             + tuple(analysis.warnings), "warnings": ()}

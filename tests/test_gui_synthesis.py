@@ -165,10 +165,11 @@ def check_value_table(view, motion, result) -> None:
     assert motion.info["events"] == ["right:off@1.405"]      # the sample's Foot Off
     contact = contact_from_events(times, ("right", "left"), (True, True),
                                   (GaitEvent(1.405, "right", "off"),))
-    # the floor omitted: the lowest sole point of the two postures, as the synthesis takes it
+    # the floor: the force plates' surface, as the synthesis takes it
     args = (model, times, kin.q[inside], kin.qd[inside], kin.qdd[inside], contact)
-    real = motion_criteria(*args, feet=default_feet(model))
-    S, fraction = stability_summary(*args, feet=default_feet(model))
+    floor = result.balance.ground_height
+    real = motion_criteria(*args, feet=default_feet(model), floor=floor)
+    S, fraction = stability_summary(*args, feet=default_feet(model), floor=floor)
     for key, value in {**real, "S": S, "zmp_inside_fraction": fraction}.items():
         np.testing.assert_allclose(compared["real"][key], value, rtol=1e-9, atol=1e-12)
     synthesised = compared["synthesised"]

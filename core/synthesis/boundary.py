@@ -259,18 +259,25 @@ def _sole_heights(model: BodyModel, feet: tuple[Foot, ...], q: np.ndarray):
 
 
 def contact_from_postures(model: BodyModel, feet: tuple[Foot, ...], q_start: np.ndarray,
-                          q_end: np.ndarray, tolerance: float = CONTACT_TOLERANCE
+                          q_end: np.ndarray, tolerance: float = CONTACT_TOLERANCE,
+                          floor: float | None = None
                           ) -> tuple[tuple[bool, ...], tuple[bool, ...], float]:
     """Which feet touch the floor in the two postures, and the floor height.
+
+    Parameters
+    ----------
+    floor : float, optional
+        The floor's height along up, m (a capture's force plates give it); default the
+        lowest sole point of both postures.
 
     Returns
     -------
     start, end : tuple of bool
     floor : float
-        The lowest sole point of both postures along up, m.
+        m.
     """
     h, owner = _sole_heights(model, feet, np.stack([q_start, q_end]))
-    floor = float(np.min(h))
+    floor = float(np.min(h)) if floor is None else float(floor)
     down = [tuple(bool(np.min(h[i, owner == k]) < floor + tolerance) for k in range(len(feet)))
             for i in range(2)]
     return down[0], down[1], floor
@@ -280,7 +287,8 @@ def boundary_conditions(model: BodyModel, start: BoundaryState, end: BoundarySta
                         feet: tuple[Foot, ...] | None = None,
                         events: Sequence[GaitEvent] = (),
                         initial_contact: Sequence[bool] | None = None,
-                        notes: Sequence[str] = ()) -> BoundaryConditions:
+                        notes: Sequence[str] = (),
+                        floor: float | None = None) -> BoundaryConditions:
     """Put the pieces together, checking them.
 
     Parameters
@@ -293,6 +301,11 @@ def boundary_conditions(model: BodyModel, start: BoundaryState, end: BoundarySta
         Those strictly between the two times are kept.
     initial_contact : sequence of bool, optional
         Default: from the first posture (:func:`contact_from_postures`).
+    floor : float, optional
+        The floor's height along up, m: for a capture, its force plates' surface (a
+        fitted model's toe pushing off may sit centimetres below it, and a floor taken
+        from the lowest sole point then leaves the other foot above the contact
+        tolerance); default the lowest sole point of the two postures.
 
     Raises
     ------
@@ -306,7 +319,7 @@ def boundary_conditions(model: BodyModel, start: BoundaryState, end: BoundarySta
             if np.shape(getattr(state, name)) != (n,):
                 raise DataMismatchError(f"boundary {name} must have {n} values for model "
                                         f"{model.name!r}, not {np.shape(getattr(state, name))}")
-    down0, down1, floor = contact_from_postures(model, feet, start.q, end.q)
+    down0, down1, floor = contact_from_postures(model, feet, start.q, end.q, floor=floor)
     notes = list(notes)
     if initial_contact is None:
         initial_contact = down0
