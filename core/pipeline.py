@@ -447,11 +447,6 @@ def _muscle_forces(model, kin, tau, settings, cancel):
                          times=kin.times, passive_joint_moments=False, cancel=cancel)
 
 
-def marker_weights_for(names: Sequence[str], weights: Mapping[str, float] | None):
-    """The weights of ``names`` (1 where not given)."""
-    return np.array([1.0 if weights is None else float(weights.get(n, 1.0)) for n in names])
-
-
 def residual_about_root(result: AnalysisResult) -> np.ndarray:
     """The pelvis residual ``[moment; force]`` (T, 6) with the moment about the origin of
     the body hanging from ground (the pelvis), N m and N, in ground."""

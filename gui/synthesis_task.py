@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from musclemotion.core.capture import Capture
-from musclemotion.core.errors import DataMismatchError
+from musclemotion.core.errors import DataMismatchError, MuscleMotionError
 from musclemotion.core.pipeline import AnalysisResult
 from musclemotion.core.progress import CancelToken, ProgressCallback
 
@@ -215,7 +215,10 @@ def run_synthesis(result: AnalysisResult, capture: Capture, options: SynthesisOp
     out = synthesize(model, conditions, settings, reference=(kin.times, kin.q),
                      output_times=kin.times[inside], progress=progress, cancel=cancel)
     progress(0, 0, "pricing both motions")
-    compared = motion_values(out, conditions, kin, inside, cancel)
+    try:
+        compared = motion_values(out, conditions, kin, inside, cancel)
+    except MuscleMotionError:  # the comparison is extra: keep the synthesis without it
+        compared = None
     motion = out.motion
     muscles = motion.muscles
     summary = out.summary()

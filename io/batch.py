@@ -50,6 +50,7 @@ PEAK_MOMENTS = tuple(f"{joint}_{side}_moment" for joint in
 SUMMARY_COLUMNS = (
     "trial", "status", "message", "frames", "marker_rms_mean_m", "marker_rms_max_m",
     "marker_max_error_m", "residual_force_rms_n", "residual_moment_rms_nm",
+    "residual_moment_about_pelvis_rms_nm",
     *(f"peak_{name}_nm" for name in PEAK_MOMENTS),
     "run_time_s", "model", "ground_reactions", "output",
     "synthesis", "synthesis_status", "synthesis_message", "synthesis_criterion",
@@ -325,6 +326,7 @@ def _result_row(trial: Trial, result, info: dict, output: str) -> dict:
         marker_max_error_m=info["marker_max_error_m"],
         residual_force_rms_n=info["residual_force_rms_n"],
         residual_moment_rms_nm=info["residual_moment_rms_nm"],
+        residual_moment_about_pelvis_rms_nm=info["residual_moment_about_pelvis_rms_nm"],
         model=result.model.name,
         ground_reactions=result.ground.source,
     )

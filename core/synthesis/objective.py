@@ -60,7 +60,7 @@ class Objective:
     evaluator : MotionEvaluator
     samples : SampleModel
     grid : EvalGrid
-    stage : {"criterion", "stability"}
+    stage : {"criterion", "stability", "feasibility"}
     reference : float, optional
         ``J_ref`` (criterion stage); default: the value at ``x = 0`` (computed on first use).
     anchor : ndarray, optional
@@ -122,6 +122,11 @@ class Objective:
                                        sm.floor, sm.tolerance, sm.up)
             d["s"] = support_margin(g, out.vertical_force, self.margin)
         return d
+
+    def reset(self) -> None:
+        """Forget the cached evaluations (the next ones solve the closed chain afresh from
+        the grid's current starting guess)."""
+        self._cache.clear()
 
     def raw_criterion(self, x: np.ndarray) -> float:
         """The criterion J (not normalised, no penalties) at ``x``."""

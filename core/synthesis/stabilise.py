@@ -11,14 +11,17 @@ pelvis -- move, the legs of the feet down follow by closed-chain IK (so "the ank
 joints are bent to bring the ZMP under the support area"), and a swinging leg keeps its
 angles (it is the movement asked for). Of the postures that put the ZMP ``margin`` inside
 the support area the nearest to the given one is taken: the least sum of squared changes
-(rad, or units of 0.1 m for translations) subject to the signed distance of the ZMP
-beyond the support polygon (:func:`.support.signed_distance`) being at most ``-margin``
-(SLSQP). The velocities and accelerations of the given state are kept for the
-independent coordinates and re-solved for the dependent ones.
+(rad, or units of 0.1 m for translations) subject to the smooth signed distance of the
+ZMP beyond the support polygon (:func:`.support.smooth_signed_distance`, its gradient by
+central differences over a batch of postures) being at most ``-margin`` (SLSQP). The
+velocities and accelerations of the given state are kept for the independent coordinates
+and re-solved for the dependent ones.
 
-**The motion** is stabilised by minimising the integral of the stability value over the
-coefficients (:mod:`.objective`, stage ``"stability"``). :func:`motion_stability` reports
-the paper's s (eq. 31) and S (eq. 32) of a synthesised motion exactly as the analysis does
+**The motion** is stabilised by minimising S, the integral of the stability value over the
+motion, by Gauss-Newton on its squared excursions and a final SLSQP projection
+(:func:`.optimise.run_gauss_newton`, :func:`.optimise.run_projection`, driven by
+:func:`.synthesize.synthesize`). :func:`motion_stability` reports the paper's s (eq. 31)
+and S (eq. 32) of a synthesised motion exactly as the analysis does
 (:func:`musclemotion.core.zmp.stability`).
 """
 

@@ -316,7 +316,7 @@ def synthesize(model: BodyModel, boundary: BoundaryConditions,
                      reference=1.0, margin=settings.margin,
                      balance_weight=settings.balance_weight if settings.stabilise else 0.0)
     crit.reference = max(crit.evaluate(x, gradient=False).parts["criterion"], 1e-12)
-    crit._cache.clear()
+    crit.reset()
     h0 = crit.gauss_newton_inverse(x) if settings.gauss_newton else None
     report = run_stage(crit, x, max_iterations=settings.max_iterations, gtol=settings.gtol,
                        progress=progress, cancel=cancel, hess_inv0=h0)
@@ -341,7 +341,7 @@ def synthesize(model: BodyModel, boundary: BoundaryConditions,
                               settings.margin, settings.stability_evaluations, progress,
                               cancel)
         after = analysis(grid, x)
-        crit._cache.clear()  # evaluated from the IK solution of ``after``, not a cached one
+        crit.reset()  # evaluated from the IK solution of ``after``, not a cached one
         criterion_value = crit.evaluate(x, gradient=False).parts["criterion"]
     else:
         after = before

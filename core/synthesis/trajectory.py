@@ -124,10 +124,6 @@ class Basis:
     hermite: np.ndarray
     fourier: np.ndarray
 
-    @property
-    def n_coefficients(self) -> int:
-        return 2 * self.harmonics
-
     def evaluate(self, b: np.ndarray, c: np.ndarray | None = None, order: int = 2) -> np.ndarray:
         """Coordinates and their time derivatives.
 
