@@ -140,6 +140,11 @@ class SynthesisRequest:
         if self.harmonics < 0 or self.samples < 5 or self.max_iterations < 1:
             raise MuscleMotionError("synthesis harmonics must be 0 or more, samples at least "
                                     "5 and iterations at least 1")
+        folders = [synthesis_folder(*pair) for pair in self.pairs]
+        if len(set(folders)) < len(folders):
+            repeated = next(f for f in folders if folders.count(f) > 1)
+            raise MuscleMotionError(f"two synthesis pairs would share the folder {repeated}",
+                                    hint="Give each pair once (times to the millisecond).")
         for t_from, t_to in self.pairs:
             if not t_to > t_from:
                 raise MuscleMotionError(f"synthesis {t_from:g}:{t_to:g} does not end after "

@@ -444,3 +444,14 @@ def test_dask_cluster_synthesises(tmp_path):
     row = run.rows[0]
     assert (row["status"], row["synthesis_status"]) == ("ok", "ok"), row
     assert (tmp_path / "out" / "walk" / "synthesis_1.35_1.6" / "synthesized.mot").is_file()
+
+
+def test_repeated_synthesis_pairs_are_refused() -> None:
+    """Two pairs that would write into one folder are an error naming it, not a silent
+    overwrite."""
+    from musclemotion.core.errors import MuscleMotionError
+    from musclemotion.io.study import SynthesisRequest
+
+    with pytest.raises(MuscleMotionError, match="synthesis_1_1.5"):
+        SynthesisRequest(pairs=((1.0, 1.5), (1.0, 1.5)))
+    assert len(SynthesisRequest(pairs=((1.0, 1.5), (1.0, 1.6))).pairs) == 2
