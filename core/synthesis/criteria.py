@@ -195,6 +195,10 @@ class SampleModel:
     boundary_postures : tuple of ndarray (n,)
         The joint-range penalty's ranges are widened to include these postures (a given
         posture is never penalised).
+    penalty_floor : float, optional
+        Height below which a sole point costs the floor penalty, m, where lower than
+        ``floor``: a capture's fitted toe may stand below its force plates' surface, and a
+        swing foot must be allowed to leave from where its stance held it.
     """
 
     def __init__(self, model: BodyModel, feet: tuple[Foot, ...], floor: float,
@@ -203,12 +207,15 @@ class SampleModel:
                  penalties: PenaltyWeights | None = None,
                  contact_bodies: tuple[int, ...] | None = None,
                  smooth_sharing: bool = True,
-                 boundary_postures: tuple[np.ndarray, ...] = ()) -> None:
+                 boundary_postures: tuple[np.ndarray, ...] = (),
+                 penalty_floor: float | None = None) -> None:
         if criterion not in CRITERIA:
             raise ValueError(f"unknown criterion {criterion!r}; use one of {CRITERIA}")
         self.model = model
         self.feet = feet
         self.floor = float(floor)
+        self.penalty_floor = (self.floor if penalty_floor is None
+                              else min(self.floor, float(penalty_floor)))
         self.criterion = criterion
         self.tolerance = float(tolerance)
         self.penalties = penalties or PenaltyWeights()
@@ -582,7 +589,7 @@ class SampleModel:
         docstring), per unit time. With ``contact`` (F, n_f), the sole points on the contact
         body of a foot down are left out of the floor penalty: their pose is prescribed."""
         w = self.penalties
-        depth = np.clip(self.floor - out.sole @ self.up, 0.0, None)
+        depth = np.clip(self.penalty_floor - out.sole @ self.up, 0.0, None)
         if contact is not None:
             depth = np.where(contact[:, self._owner] & self._on_contact_body, 0.0, depth)
         qj = q[:, self.joints]

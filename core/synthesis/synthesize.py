@@ -29,7 +29,7 @@ import numpy as np
 from ..errors import DataMismatchError
 from ..model import BodyModel
 from ..progress import CancelToken, ProgressCallback, no_progress
-from .boundary import BoundaryConditions
+from .boundary import BoundaryConditions, contact_from_postures
 from .criteria import DEFAULT_CRITERION, SampleModel
 from .initial import fit_to_motion
 from .layout import build_layout, sample_times
@@ -237,10 +237,12 @@ def synthesize(model: BodyModel, boundary: BoundaryConditions,
     boundary = replace(boundary, notes=tuple(boundary.notes) + tuple(chain_notes))
     phases = support_phases(boundary.start.time, boundary.end.time, names,
                             boundary.initial_contact, boundary.events)
+    lowest = contact_from_postures(model, feet, boundary.start.q, boundary.end.q)[2]
     samples = SampleModel(model, feet, boundary.floor, settings.criterion,
                           q_reference=boundary.start.q,
                           contact_bodies=tuple(c.contact_body for c in chains),
-                          boundary_postures=(boundary.start.q, boundary.end.q))
+                          boundary_postures=(boundary.start.q, boundary.end.q),
+                          penalty_floor=lowest)
 
     # boundary postures (section 4.2)
     adjustments = []
