@@ -72,6 +72,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from musclemotion.core.synthesis import SynthesisSettings, synthesize
+    from musclemotion.core.synthesis.boundary import acceleration_choice
     from musclemotion.io.synthesis_inputs import load_synthesis_inputs
     from musclemotion.io.synthesis_results import write_synthesis
 
@@ -79,18 +80,17 @@ def run(args: argparse.Namespace) -> int:
 
     if args.harmonics < 0 or args.samples < 5:
         raise DataMismatchError("--harmonics must be 0 or more and --samples at least 5")
+    states, held = acceleration_choice(args.accelerations)
     inputs = load_synthesis_inputs(args.capture, args.t_from, args.t_to, model=args.model,
                                    grf=args.grf, external_loads=args.external_loads,
                                    events=args.events,
-                                   accelerations="capture" if args.accelerations == "free"
-                                   else args.accelerations)
+                                   accelerations=states)
     for warning in inputs.warnings:
         print(f"synthesize: note: {warning}", file=sys.stderr)
     settings = SynthesisSettings(criterion=args.criterion, harmonics=args.harmonics,
                                  samples=args.samples, stabilise=not args.no_stabilise,
                                  max_iterations=args.max_iterations, initial=args.initial,
-                                 boundary_accelerations="free" if args.accelerations == "free"
-                                 else "given")
+                                 boundary_accelerations=held)
     bar = ProgressBar("synthesize") if not args.quiet else None
     with cancel_on_interrupt() as cancel:
         try:

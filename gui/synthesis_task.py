@@ -194,10 +194,9 @@ def run_synthesis(result: AnalysisResult, capture: Capture, options: SynthesisOp
 
     kin, model = result.kinematics, result.model
     progress(0, 0, "boundary states")
+    states, held = boundary.acceleration_choice(options.accelerations)
     start, end = boundary.boundary_states(kin.times, kin.q, options.start_s, options.end_s,
-                                          accelerations="capture"
-                                          if options.accelerations == "free"
-                                          else options.accelerations, qd=kin.qd,
+                                          accelerations=states, qd=kin.qd,
                                           qdd=kin.qdd)
     feet = default_feet(model)
     events, origin = contact_events(options, capture, result, feet, start.time, end.time)
@@ -209,8 +208,7 @@ def run_synthesis(result: AnalysisResult, capture: Capture, options: SynthesisOp
                                  samples=options.samples, stabilise=options.stabilise,
                                  max_iterations=options.max_iterations,
                                  initial=options.initial,
-                                 boundary_accelerations="free"
-                                 if options.accelerations == "free" else "given")
+                                 boundary_accelerations=held)
     cancel.check()
     out = synthesize(model, conditions, settings, reference=(kin.times, kin.q),
                      output_times=kin.times[inside], progress=progress, cancel=cancel)

@@ -144,3 +144,16 @@ def test_write_synthesis_removes_muscle_files_of_an_earlier_motion(result, tmp_p
     second = {p.name for p in write_synthesis(bare, out)}
     assert second == set(SYNTHESIS_FILES)
     assert sorted(p.name for p in out.iterdir()) == sorted(second)
+
+
+def test_acceleration_choices() -> None:
+    """free: the capture's accelerations as the start, left to the optimiser; capture and
+    zero: held; anything else: a clear error."""
+    from musclemotion.core.errors import DataMismatchError
+    from musclemotion.core.synthesis.boundary import acceleration_choice
+
+    assert acceleration_choice("free") == ("capture", "free")
+    assert acceleration_choice("capture") == ("capture", "given")
+    assert acceleration_choice("zero") == ("zero", "given")
+    with pytest.raises(DataMismatchError, match="free, capture, zero"):
+        acceleration_choice("given")

@@ -258,6 +258,33 @@ def _sole_heights(model: BodyModel, feet: tuple[Foot, ...], q: np.ndarray):
     return pos @ up_vector(model), owner
 
 
+ACCELERATION_CHOICES = ("free", "capture", "zero")
+
+
+def acceleration_choice(accelerations: str) -> tuple[str, str]:
+    """What a user's choice of boundary accelerations means.
+
+    Parameters
+    ----------
+    accelerations : {"free", "capture", "zero"}
+        Left to the optimiser (starting from the capture's), held at the capture's, or
+        zero (postures at rest).
+
+    Returns
+    -------
+    states : {"capture", "zero"}
+        For :func:`boundary_states`.
+    settings : {"free", "given"}
+        For ``SynthesisSettings.boundary_accelerations``.
+    """
+    if accelerations not in ACCELERATION_CHOICES:
+        raise DataMismatchError(f"boundary accelerations must be one of "
+                                f"{', '.join(ACCELERATION_CHOICES)}, not {accelerations!r}")
+    if accelerations == "free":
+        return "capture", "free"
+    return accelerations, "given"
+
+
 def contact_from_postures(model: BodyModel, feet: tuple[Foot, ...], q_start: np.ndarray,
                           q_end: np.ndarray, tolerance: float = CONTACT_TOLERANCE,
                           floor: float | None = None
