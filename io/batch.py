@@ -214,7 +214,7 @@ def _analyse(trial: Trial, out_root: Path, folder: Path, digest: str, cancel) ->
                                       "read_seconds": loaded.read_seconds,
                                       "scaling": scaling_summary(loaded.scaling),
                                       "trial": trial.name, "input_hash": digest})
-        outcomes = [_synthesise(trial, loaded, pair, scratch, digest, cancel)
+        outcomes = [_synthesise(trial, loaded, result, pair, scratch, digest, cancel)
                     for pair in trial.synthesis.pairs]
         _replace_folder(scratch, folder)
     except BaseException:
@@ -226,23 +226,22 @@ def _analyse(trial: Trial, out_root: Path, folder: Path, digest: str, cancel) ->
     return row
 
 
-def _synthesise(trial: Trial, loaded, pair: tuple[float, float], trial_folder: Path,
-                digest: str, cancel) -> dict:
+def _synthesise(trial: Trial, loaded, analysis, pair: tuple[float, float],
+                trial_folder: Path, digest: str, cancel) -> dict:
     """Synthesise the motion between the two times of ``pair`` into its folder inside
-    ``trial_folder``; its outcome (status, message, criterion value, seconds, ZMP inside
-    fraction). Raises only :class:`Cancelled`."""
+    ``trial_folder``, from the trial's ``analysis`` (its kinematics, contacts and floor:
+    the capture is not read or fitted again); its outcome (status, message, criterion
+    value, seconds, ZMP inside fraction). Raises only :class:`Cancelled`."""
     from musclemotion.core.synthesis import SynthesisSettings, synthesize
 
-    from .synthesis_inputs import load_synthesis_inputs
+    from .synthesis_inputs import synthesis_inputs_from_analysis
     from .synthesis_results import write_synthesis
 
     request = trial.synthesis
     out = trial_folder / synthesis_folder(*pair)
     details = None
     try:
-        inputs = load_synthesis_inputs(trial.capture, pair[0], pair[1], model=loaded.model,
-                                       grf=trial.grf, external_loads=trial.external_loads,
-                                       analysis_settings=loaded.settings)
+        inputs = synthesis_inputs_from_analysis(analysis, loaded.capture, pair[0], pair[1])
         settings = SynthesisSettings(criterion=request.criterion, harmonics=request.harmonics,
                                      samples=request.samples, stabilise=request.stabilise,
                                      max_iterations=request.max_iterations)

@@ -109,6 +109,50 @@ def load_synthesis_inputs(
         A file that cannot be read, loads with a coordinates file, times that are not a
         range within the capture.
     """
+    began = time.perf_counter()
+    capture_path = Path(capture_path)
+    if not capture_path.exists():
+        raise InputFileError("no such file", path=capture_path, hint="Check the path.")
+    source = _read_motion(capture_path, t_from, t_to, model, grf, external_loads,
+                          analysis_settings)
+    return _inputs(source, t_from, t_to, events, accelerations, began)
+
+
+def synthesis_inputs_from_analysis(analysis, capture, t_from: float, t_to: float, *,
+                                   events: Sequence[str] | None = None,
+                                   accelerations: str = "capture") -> SynthesisInputs:
+    """The boundary conditions between two times of a capture already analysed (its
+    kinematics, plates' contacts and floor), without reading or fitting it again.
+
+    Parameters
+    ----------
+    analysis : musclemotion.core.pipeline.AnalysisResult
+        Covering both times.
+    capture : musclemotion.core.capture.Capture
+        The analysed capture (its events and external loads).
+    t_from, t_to, events, accelerations
+        As :func:`load_synthesis_inputs`.
+
+    Raises
+    ------
+    MuscleMotionError
+        Times outside the analysis, events that contradict the postures.
+    """
+    began = time.perf_counter()
+    kin = analysis.kinematics
+    source = {"model": analysis.model, "times": kin.times, "q": kin.q, "qd": kin.qd,
+              "qdd": kin.qdd, "clock": 0.0, "events": capture.events,
+              "contacts": analysis.ground.contacts, "loads": capture.external_loads,
+              "floor": analysis.balance.ground_height if capture.force_plates else None,
+              "notes": (f"postures from the trial's analysis "
+                        f"({1000 * float(np.nanmean(analysis.ik.rms_error)):.1f} mm RMS)",)
+              + tuple(analysis.warnings), "warnings": ()}
+    return _inputs(source, t_from, t_to, events, accelerations, began)
+
+
+def _inputs(source: dict, t_from: float, t_to: float, events, accelerations: str,
+            began: float) -> SynthesisInputs:
+    """Boundary states, contact events and output frames from a motion ``source``."""
     from musclemotion.core.synthesis.boundary import (
         boundary_conditions,
         boundary_states,
@@ -119,12 +163,6 @@ def load_synthesis_inputs(
     )
     from musclemotion.core.zmp import default_feet
 
-    began = time.perf_counter()
-    capture_path = Path(capture_path)
-    if not capture_path.exists():
-        raise InputFileError("no such file", path=capture_path, hint="Check the path.")
-    source = _read_motion(capture_path, t_from, t_to, model, grf, external_loads,
-                          analysis_settings)
     body = source["model"]
     times, q = source["times"], source["q"]
     start, end = boundary_states(times, q, t_from, t_to, accelerations=accelerations,
@@ -153,6 +191,8 @@ def load_synthesis_inputs(
                            frames=frames, clock=clock, notes=source["notes"],
                            events_origin=origin, warnings=source["warnings"],
                            read_seconds=time.perf_counter() - began)
+
+
 
 
 def _shift(event, dt: float):

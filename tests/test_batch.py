@@ -365,10 +365,11 @@ def test_batch_synthesize(tmp_path, capsys):
     assert summary["trial"] == "walk" and summary["settings"]["harmonics"] == 1
 
     assert late["status"] == "ok" and late["synthesis_status"] == "failed"
-    assert "not a range within the capture (0 to 3.5 s)" in late["synthesis_message"]
+    # the pair is checked against the trial's analysed range (the analysis is reused)
+    assert "not both within the motion (1.3 to 1.7 s)" in late["synthesis_message"]
     assert int(late["frames"]) == 41
     assert (out / "late" / "kinematics.mot").is_file()
-    assert "not a range" in (out / "late" / "synthesis_3_9" / "error.txt").read_text()
+    assert "not both within" in (out / "late" / "synthesis_3_9" / "error.txt").read_text()
     assert not (out / "late" / HASH_FILE).exists()  # tried again next time
 
     stamp = (folder / "synthesized.mot").stat().st_mtime_ns
