@@ -221,7 +221,7 @@ def run_synthesis(result: AnalysisResult, capture: Capture, options: SynthesisOp
     muscles = motion.muscles
     summary = out.summary()
     criteria = {options.criterion: float(out.criterion_value),
-                "stability S, N m s": float(out.S_after)}
+                "stability S, N m s": float(out.motion.S)}  # the frames shown, not the grid
     return Motion(
         name="synthesised", times=np.asarray(motion.times, float), q=motion.q,
         kinetics_times=np.asarray(motion.times, float), tau=motion.tau,
