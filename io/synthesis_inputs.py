@@ -169,9 +169,13 @@ def _inputs(source: dict, t_from: float, t_to: float, events, accelerations: str
                                  qd=source["qd"], qdd=source["qdd"])
     feet = default_feet(body)
     clock = source["clock"]  # capture-clock time = motion time + clock
+    warnings = tuple(source["warnings"])
     if events is not None:
         found = tuple(_shift(e, -clock) for e in parse_events(events))
         origin = "given on the command line"
+        warnings += tuple(f"contact event {e.foot}:{e.kind}@{e.time + clock:g} is not between "
+                          f"{t_from:g} and {t_to:g} s: left out"
+                          for e in found if not start.time < e.time < end.time)
     elif source["events"]:
         found = events_from_capture(source["events"], start.time, end.time)
         origin = "the capture's events"
@@ -189,7 +193,7 @@ def _inputs(source: dict, t_from: float, t_to: float, events, accelerations: str
     frames = times[(times >= start.time - 1e-9) & (times <= end.time + 1e-9)]
     return SynthesisInputs(model=body, boundary=boundary, reference=(times, q),
                            frames=frames, clock=clock, notes=source["notes"],
-                           events_origin=origin, warnings=source["warnings"],
+                           events_origin=origin, warnings=warnings,
                            read_seconds=time.perf_counter() - began)
 
 

@@ -157,3 +157,14 @@ def test_acceleration_choices() -> None:
     assert acceleration_choice("zero") == ("zero", "given")
     with pytest.raises(DataMismatchError, match="free, capture, zero"):
         acceleration_choice("given")
+
+
+def test_a_given_event_outside_the_range_is_reported(tmp_path) -> None:
+    """An event typed outside the two times is left out, and the inputs say so."""
+    from musclemotion.io.synthesis_inputs import load_synthesis_inputs
+    from musclemotion.sample_data import sample_capture_path
+
+    inputs = load_synthesis_inputs(sample_capture_path(), 1.35, 1.6,
+                                   events=["right:off@1.2", "right:off@1.405"])
+    assert [e.time for e in inputs.boundary.events] == [pytest.approx(1.405)]
+    assert any("right:off@1.2 is not between 1.35 and 1.6 s" in w for w in inputs.warnings)
