@@ -22,7 +22,8 @@ import time
 from pathlib import Path
 
 from musclemotion.core.errors import InputFileError, MuscleMotionError
-from musclemotion.io.synthesis_inputs import CRITERIA
+
+from .synthesis_options import add_synthesis_options, check_synthesis_options
 
 SUMMARY_FILE = "study_summary.csv"
 
@@ -67,16 +68,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--synthesize", action="append", metavar="FROM:TO", default=[],
                         help="also synthesise the motion between these capture times, s, "
                         "for every trial whose row names no pairs (repeatable)")
-    parser.add_argument("--synthesis-criterion", choices=CRITERIA, default="muscle-action",
-                        help="what the synthesised motions minimise (default muscle-action)")
-    parser.add_argument("--harmonics", type=int, default=3, metavar="M",
-                        help="Fourier harmonics of every synthesised trajectory (default 3)")
-    parser.add_argument("--samples", type=int, default=21,
-                        help="time samples of each synthesis (default 21)")
-    parser.add_argument("--max-iterations", type=int, default=60,
-                        help="BFGS iterations of each synthesis' criterion stage (default 60)")
-    parser.add_argument("--no-stabilise", action="store_true",
-                        help="skip the stabilisation of the synthesised postures and motions")
+    add_synthesis_options(parser, "--synthesis-criterion")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -148,6 +140,4 @@ def _check(args: argparse.Namespace) -> None:
     if args.workers is not None and args.workers < 1:
         raise MuscleMotionError(f"--workers {args.workers} is not a positive number",
                                 item="--workers")
-    if args.harmonics < 0 or args.samples < 5 or args.max_iterations < 1:
-        raise MuscleMotionError("--harmonics must be 0 or more, --samples at least 5 and "
-                                "--max-iterations at least 1", item="--harmonics")
+    check_synthesis_options(args)

@@ -26,8 +26,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from musclemotion.core.errors import DataMismatchError
-from musclemotion.io.synthesis_inputs import CRITERIA
+from .synthesis_options import add_synthesis_options, check_synthesis_options
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -42,12 +41,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--grf", type=Path, help="ground reactions (.mot) for a TRC capture")
     parser.add_argument("--external-loads", type=Path,
                         help="OpenSim ExternalLoads .xml: which GRF columns act on which body")
-    parser.add_argument("--criterion", choices=CRITERIA, default="muscle-action",
-                        help="what the motion minimises (default muscle-action)")
-    parser.add_argument("--harmonics", type=int, default=3, metavar="M",
-                        help="Fourier harmonics of every trajectory (default 3)")
-    parser.add_argument("--samples", type=int, default=21,
-                        help="time samples of the optimisation (default 21)")
+    add_synthesis_options(parser, "--criterion")
     parser.add_argument("--events", nargs="*", default=None, metavar="FOOT:KIND@S",
                         help="contact events on the capture's clock, e.g. right:off@1.20 "
                         "left:strike@1.55 (default: the capture's events, force plates or "
@@ -61,10 +55,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="start the optimiser from the quintics, from the captured "
                         "motion between the frames, or from the better of the two by the "
                         "criterion (default auto)")
-    parser.add_argument("--no-stabilise", action="store_true",
-                        help="skip the stabilisation of the postures and the motion")
-    parser.add_argument("--max-iterations", type=int, default=60,
-                        help="BFGS iterations of the criterion stage (default 60)")
     parser.add_argument("--out", type=Path, default=Path("synthesis"),
                         help="output folder (default ./synthesis)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -78,8 +68,7 @@ def run(args: argparse.Namespace) -> int:
 
     from .terminal import ProgressBar, cancel_on_interrupt
 
-    if args.harmonics < 0 or args.samples < 5:
-        raise DataMismatchError("--harmonics must be 0 or more and --samples at least 5")
+    check_synthesis_options(args)
     states, held = acceleration_choice(args.accelerations)
     inputs = load_synthesis_inputs(args.capture, args.t_from, args.t_to, model=args.model,
                                    grf=args.grf, external_loads=args.external_loads,

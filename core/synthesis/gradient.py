@@ -197,19 +197,7 @@ def gradient_through_basis(evaluator: MotionEvaluator, g: EvalGrid, coords: np.n
     the boundary values of swing segments taken from switch states pass their gradient on
     through the switch states' own derivatives.
     """
-    layout = evaluator.layout
-    n_c = layout.n_unknowns
-    grad = np.zeros(n_c)
-    n = layout.model.n_coordinates
-    S = 0 if layout.switch_times.size == 0 else layout.switch_times.size
-    g_switch = np.zeros((S, 3, n))  # dJ / d (q, qd, qdd) of the switch states
-    _accumulate(layout, g, coords, dz, grad, g_switch)
-    if S and switch is not None and np.any(g_switch):
-        coords_s, deriv_s = switch
-        # dJ/dz_s = sum over state entries of dJ/dstate * dstate/dz_s
-        dz_s = np.einsum("skn,sdpkn->sdp", g_switch, deriv_s)
-        _accumulate(layout, evaluator.switch, coords_s, dz_s, grad, None)
-    return grad
+    return jacobian_through_basis(evaluator, g, coords, dz[..., None], switch)[:, 0]
 
 
 def jacobian_through_basis(evaluator: MotionEvaluator, g: EvalGrid, coords: np.ndarray,
