@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from musclemotion.core.capture import Capture
-from musclemotion.core.errors import DataMismatchError, MuscleMotionError
+from musclemotion.core.errors import MuscleMotionError
 from musclemotion.core.pipeline import AnalysisResult
 from musclemotion.core.progress import CancelToken, ProgressCallback
 
@@ -94,37 +94,6 @@ class SynthesisOptions:
     typed_events: tuple[str, ...] = ()
 
 
-def contact_events(options: SynthesisOptions, capture: Capture, result: AnalysisResult,
-                   feet, start: float, end: float) -> tuple[tuple, str]:
-    """The contact events between the two frames, from where the user chose, and where
-    they came from."""
-    from musclemotion.core.synthesis import boundary
-
-    source = options.events
-    if source == "typed":
-        return boundary.parse_events(options.typed_events), "typed"
-    if source == "auto":
-        source = ("capture" if capture.events else "plates" if result.ground.contacts
-                  else "loads" if capture.external_loads else "none")
-    if source == "capture":
-        return boundary.events_from_capture(capture.events, start, end), EVENT_SOURCES[source]
-    if source == "plates":
-        if not result.ground.contacts:
-            raise DataMismatchError(
-                "the analysis found no force-plate contacts to take the events from",
-                hint="Take the events from the capture or type them.")
-        return (boundary.events_from_plate_contacts(result.ground.contacts, start, end),
-                EVENT_SOURCES[source])
-    if source == "loads":
-        if not capture.external_loads:
-            raise DataMismatchError("the capture has no external loads to take the events "
-                                    "from", hint="Take the events from the capture or type "
-                                                 "them.")
-        return (boundary.events_from_loads(result.model, capture.external_loads, feet, start,
-                                           end), EVENT_SOURCES[source])
-    return (), "none (no events, plates or loads)"
-
-
 def _values(model, times, q, qd, qdd, contact, feet, floor, names) -> dict:
     from musclemotion.core.synthesis.motion_criteria import motion_criteria, stability_summary
 
@@ -190,19 +159,18 @@ def run_synthesis(result: AnalysisResult, capture: Capture, options: SynthesisOp
     Cancelled
     """
     from musclemotion.core.synthesis import SynthesisSettings, boundary, synthesize
-    from musclemotion.core.zmp import default_feet
+    from musclemotion.io.synthesis_inputs import synthesis_inputs_from_analysis
 
-    kin, model = result.kinematics, result.model
+    kin = result.kinematics
     progress(0, 0, "boundary states")
     states, held = boundary.acceleration_choice(options.accelerations)
-    start, end = boundary.boundary_states(kin.times, kin.q, options.start_s, options.end_s,
-                                          accelerations=states, qd=kin.qd,
-                                          qdd=kin.qdd)
-    feet = default_feet(model)
-    events, origin = contact_events(options, capture, result, feet, start.time, end.time)
-    conditions = boundary.boundary_conditions(
-        model, start, end, feet=feet, events=events, notes=(f"contact events: {origin}",),
-        floor=result.balance.ground_height if capture.force_plates else None)
+    typed = options.events == "typed"
+    inputs = synthesis_inputs_from_analysis(
+        result, capture, options.start_s, options.end_s,
+        events=list(options.typed_events) if typed else None, accelerations=states,
+        event_source="auto" if typed else options.events)
+    conditions, model = inputs.boundary, inputs.model
+    start, end = conditions.start, conditions.end
     inside = (kin.times >= start.time - 1e-9) & (kin.times <= end.time + 1e-9)
     settings = SynthesisSettings(criterion=options.criterion, harmonics=options.harmonics,
                                  samples=options.samples, stabilise=options.stabilise,
@@ -210,8 +178,8 @@ def run_synthesis(result: AnalysisResult, capture: Capture, options: SynthesisOp
                                  initial=options.initial,
                                  boundary_accelerations=held)
     cancel.check()
-    out = synthesize(model, conditions, settings, reference=(kin.times, kin.q),
-                     output_times=kin.times[inside], progress=progress, cancel=cancel)
+    out = synthesize(model, conditions, settings, reference=inputs.reference,
+                     output_times=inputs.frames, progress=progress, cancel=cancel)
     progress(0, 0, "pricing both motions")
     try:
         compared = motion_values(out, conditions, kin, inside, cancel)
@@ -235,6 +203,6 @@ def run_synthesis(result: AnalysisResult, capture: Capture, options: SynthesisOp
               "zmp_inside_fraction": float(motion.zmp_inside_fraction),
               "events": [f"{e.foot}:{e.kind}@{e.time:.3f}" for e in conditions.events],
               "notes": [str(n) for n in conditions.notes],
-              "warnings": [str(w) for w in out.warnings],
+              "warnings": [str(w) for w in (*inputs.warnings, *out.warnings)],
               "comparison": compared,
               "options": options.__dict__ | {"typed_events": list(options.typed_events)}})

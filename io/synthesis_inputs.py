@@ -25,6 +25,10 @@ from musclemotion.core.model import BodyModel
 
 #: What a synthesis may minimise (:class:`musclemotion.core.synthesis.SynthesisSettings`).
 CRITERIA = ("muscle-action", "torque", "torque-change", "muscle-work")
+#: How each source of contact events is named in the notes.
+EVENT_ORIGINS = {"capture": "the capture's events",
+                 "plates": "force-plate contacts", "loads": "the external loads",
+                 "none": "none (no events, plates or loads)"}
 #: Frames fitted beyond each chosen time, s, so that the derivatives see both sides.
 PAD_S = 0.3
 #: The filter of a coordinates file's motion, Hz.
@@ -120,7 +124,8 @@ def load_synthesis_inputs(
 
 def synthesis_inputs_from_analysis(analysis, capture, t_from: float, t_to: float, *,
                                    events: Sequence[str] | None = None,
-                                   accelerations: str = "capture") -> SynthesisInputs:
+                                   accelerations: str = "capture",
+                                   event_source: str = "auto") -> SynthesisInputs:
     """The boundary conditions between two times of a capture already analysed (its
     kinematics, plates' contacts and floor), without reading or fitting it again.
 
@@ -132,6 +137,10 @@ def synthesis_inputs_from_analysis(analysis, capture, t_from: float, t_to: float
         The analysed capture (its events and external loads).
     t_from, t_to, events, accelerations
         As :func:`load_synthesis_inputs`.
+    event_source : {"auto", "capture", "plates", "loads", "none"}
+        Where the contact events come from when ``events`` is None: the capture's events,
+        the plates' contacts, the external loads, none, or (``"auto"``) the first of the
+        three the capture has.
 
     Raises
     ------
@@ -147,11 +156,13 @@ def synthesis_inputs_from_analysis(analysis, capture, t_from: float, t_to: float
               "notes": (f"postures from the trial's analysis "
                         f"({1000 * float(np.nanmean(analysis.ik.rms_error)):.1f} mm RMS)",)
               + tuple(analysis.warnings), "warnings": ()}
-    return _inputs(source, t_from, t_to, events, accelerations, began)
+    return _inputs(source, t_from, t_to, events, accelerations, began, event_source,
+                   given_as="typed")
 
 
 def _inputs(source: dict, t_from: float, t_to: float, events, accelerations: str,
-            began: float) -> SynthesisInputs:
+            began: float, event_source: str = "auto",
+            given_as: str = "given on the command line") -> SynthesisInputs:
     """Boundary states, contact events and output frames from a motion ``source``."""
     from musclemotion.core.synthesis.boundary import (
         boundary_conditions,
@@ -172,21 +183,33 @@ def _inputs(source: dict, t_from: float, t_to: float, events, accelerations: str
     warnings = tuple(source["warnings"])
     if events is not None:
         found = tuple(_shift(e, -clock) for e in parse_events(events))
-        origin = "given on the command line"
+        origin = given_as
         warnings += tuple(f"contact event {e.foot}:{e.kind}@{e.time + clock:g} is not between "
                           f"{t_from:g} and {t_to:g} s: left out"
                           for e in found if not start.time < e.time < end.time)
-    elif source["events"]:
-        found = events_from_capture(source["events"], start.time, end.time)
-        origin = "the capture's events"
-    elif source["contacts"]:
-        found = events_from_plate_contacts(source["contacts"], start.time, end.time)
-        origin = "force-plate contacts"
-    elif source["loads"]:
-        found = events_from_loads(body, source["loads"], feet, start.time, end.time)
-        origin = "the external loads"
     else:
-        found, origin = (), "none (no events, plates or loads)"
+        if event_source == "auto":
+            event_source = ("capture" if source["events"] else "plates" if source["contacts"]
+                            else "loads" if source["loads"] else "none")
+        if event_source == "capture":
+            found = events_from_capture(source["events"], start.time, end.time)
+        elif event_source == "plates":
+            if not source["contacts"]:
+                raise DataMismatchError(
+                    "the analysis found no force-plate contacts to take the events from",
+                    hint="Take the events from the capture or type them.")
+            found = events_from_plate_contacts(source["contacts"], start.time, end.time)
+        elif event_source == "loads":
+            if not source["loads"]:
+                raise DataMismatchError("the capture has no external loads to take the "
+                                        "events from", hint="Take the events from the "
+                                        "capture or type them.")
+            found = events_from_loads(body, source["loads"], feet, start.time, end.time)
+        elif event_source == "none":
+            found = ()
+        else:
+            raise ValueError(f"unknown event source {event_source!r}")
+        origin = EVENT_ORIGINS[event_source]
     boundary = boundary_conditions(body, start, end, feet=feet, events=found,
                                    notes=(f"contact events: {origin}",) + source["notes"],
                                    floor=source.get("floor"))

@@ -168,3 +168,27 @@ def test_a_given_event_outside_the_range_is_reported(tmp_path) -> None:
                                    events=["right:off@1.2", "right:off@1.405"])
     assert [e.time for e in inputs.boundary.events] == [pytest.approx(1.405)]
     assert any("right:off@1.2 is not between 1.35 and 1.6 s" in w for w in inputs.warnings)
+
+
+def test_inputs_from_an_analysis_by_event_source() -> None:
+    """From an analysed capture: the plates' contacts or the capture's events as asked,
+    the plates' surface as the floor, and a source the capture lacks is a clear error."""
+    from musclemotion.core.builtin_model import default_model
+    from musclemotion.core.errors import DataMismatchError
+    from musclemotion.core.pipeline import AnalysisSettings, analyze
+    from musclemotion.io.capture_reader import read_capture
+    from musclemotion.io.synthesis_inputs import synthesis_inputs_from_analysis
+
+    capture = read_capture(sample_capture_path())
+    analysis = analyze(default_model(), capture,
+                       AnalysisSettings(start_s=1.2, end_s=1.8, muscles=False))
+    plates = synthesis_inputs_from_analysis(analysis, capture, 1.35, 1.6,
+                                            event_source="plates")
+    events = synthesis_inputs_from_analysis(analysis, capture, 1.35, 1.6,
+                                            event_source="capture")
+    assert "force-plate contacts" in plates.boundary.notes[0]
+    assert "the capture's events" in events.boundary.notes[0]
+    assert [e.foot for e in events.boundary.events] == ["right"]
+    assert plates.boundary.floor == pytest.approx(analysis.balance.ground_height)
+    with pytest.raises(DataMismatchError, match="no external loads"):
+        synthesis_inputs_from_analysis(analysis, capture, 1.35, 1.6, event_source="loads")
