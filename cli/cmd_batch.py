@@ -9,9 +9,10 @@ STUDY is a study table (.csv) or a folder with one subfolder per trial (see
 :mod:`musclemotion.io.study`). Each trial's results go to ``DIR/<trial>/``; the study's
 table is ``DIR/study_summary.csv``. With ``--synthesize`` (or a table's ``synthesize_from``
 and ``synthesize_to`` columns) each trial also synthesises the motions between those
-times into ``DIR/<trial>/synthesis_<from>_<to>/``. Exit status 0 when every trial (and
-synthesis) ran or was unchanged, 1 when some failed, 130 when cancelled (the table then
-lists what ran).
+times into ``DIR/<trial>/synthesis_<from>_<to>/``; a re-run does only what is not done
+(an unchanged trial is not analysed again, only its new, changed or failed pairs run).
+Exit status 0 when every trial (and synthesis) ran or was unchanged, 1 when some failed,
+130 when cancelled (the table then lists what ran).
 """
 
 from __future__ import annotations
@@ -38,7 +39,8 @@ study folder: one subfolder per trial with its capture (.c3d/.trc; a second one 
   model (.osim/.mmodel.json) and optionally settings.txt (one key=value a line)
 settings keys: start, end (s), lowpass (Hz, 0 for none), criterion (pcsa|activation),
   exponent, muscles (yes|no), max_gap (frames)
-a re-run skips the trials whose inputs and settings are unchanged (--force runs all)
+a re-run skips the trials whose inputs and settings are unchanged and their syntheses
+  done; a new or failed pair runs alone, from the saved analysis (--force runs all)
 syntheses land in <trial>/synthesis_<from>_<to>/ (the files of 'musclemotion synthesize')
 """
 

@@ -6,14 +6,14 @@ from __future__ import annotations
 import argparse
 
 from musclemotion.core.errors import DataMismatchError
-from musclemotion.io.synthesis_inputs import CRITERIA
+from musclemotion.core.synthesis_names import CRITERIA, DEFAULT_CRITERION
 
 
 def add_synthesis_options(parser: argparse.ArgumentParser, criterion_flag: str) -> None:
     """The criterion (under ``criterion_flag``), harmonics, samples, iterations and
     ``--no-stabilise``."""
-    parser.add_argument(criterion_flag, choices=CRITERIA, default="muscle-action",
-                        help="what the synthesised motion minimises (default muscle-action)")
+    parser.add_argument(criterion_flag, choices=CRITERIA, default=DEFAULT_CRITERION,
+                        help=f"what the synthesised motion minimises (default {DEFAULT_CRITERION})")
     parser.add_argument("--harmonics", type=int, default=3, metavar="M",
                         help="Fourier harmonics of every trajectory (default 3)")
     parser.add_argument("--samples", type=int, default=21,

@@ -6,19 +6,24 @@ trial's folder and returns a plain ``dict`` row (:data:`SUMMARY_COLUMNS`). It ne
 raises for a problem of the trial: the row carries status ``failed`` and the message.
 
 A trial's folder holds, besides the results of :func:`~.results.write_analysis`,
-``batch.json``: the content hash of its inputs and settings and its row. A later run
-whose hash is the same skips the trial (status ``unchanged``). The hash covers the bytes
-of every input file (capture, static trial, GRF, ExternalLoads, setups, model file, or the
-built-in model's name), the trial's settings, its synthesis settings where it has pairs,
-and musclemotion's version; not file names or dates, so a copied or touched file is still
-unchanged.
+``batch.json`` (:mod:`.batch_record`): the content hash of its analysis and each
+synthesis, and their rows. A later run does only what is not done:
 
-A trial with synthesis pairs (:class:`~.study.SynthesisRequest`) then synthesises each
-motion as ``musclemotion synthesize`` would, into ``synthesis_<from>_<to>/`` of its folder
-(:func:`~.synthesis_results.write_synthesis`). A failed synthesis keeps the analysis: the
-row's ``synthesis_*`` columns and that folder's ``error.txt`` say why, and the trial gets
-no ``batch.json`` (the next run tries it again). With several pairs the ``synthesis_*``
-cells hold one value per pair, separated by ``;``.
+- an analysis whose hash is the same is not run again (status ``unchanged``). The hash
+  covers the bytes of every input file (capture, static trial, GRF, ExternalLoads, setups,
+  model file, or the built-in model's name), the trial's settings and musclemotion's
+  version; not file names or dates, so a copied or touched file is still unchanged;
+- each synthesis pair (:class:`~.study.SynthesisRequest`) has its own hash (the trial's,
+  the two times and the synthesis settings). A pair done with the same hash is kept; a
+  new, changed or failed one runs, from the trial's motion saved by its analysis
+  (:mod:`.synthesis_source`, ``synthesis_source/``), so that neither the capture is read
+  nor the analysis run again.
+
+A pair synthesises the motion as ``musclemotion synthesize`` would, into
+``synthesis_<from>_<to>/`` of the trial's folder (:func:`~.synthesis_results.write_synthesis`).
+A failed synthesis keeps the analysis: the row's ``synthesis_*`` columns and that folder's
+``error.txt`` say why, and the next run tries that pair again. With several pairs the
+``synthesis_*`` cells hold one value per pair, separated by ``;``.
 """
 
 from __future__ import annotations
@@ -32,18 +37,25 @@ import shutil
 import tempfile
 import time
 import traceback
-from dataclasses import asdict
-from datetime import UTC, datetime
+from dataclasses import asdict, replace
 from pathlib import Path
 
 from musclemotion.core.errors import Cancelled, InputFileError, MuscleMotionError
 
 from .atomic import atomic_open
+from .batch_record import (
+    HASH_FILE,
+    HASH_FORMAT,
+    done_outcome,
+    new_record,
+    pair_hash,
+    read_record,
+    record_pair,
+    write_record,
+)
 from .study import Trial, folder_name, synthesis_folder
 
-HASH_FILE = "batch.json"
 ERROR_FILE = "error.txt"
-HASH_FORMAT = 1
 #: The sagittal moments whose peaks the study table shows, as OpenSim's ID names them.
 PEAK_MOMENTS = tuple(f"{joint}_{side}_moment" for joint in
                      ("hip_flexion", "knee_angle", "ankle_angle") for side in "rl")
@@ -94,7 +106,9 @@ def file_digest(path: Path) -> str:
 
 
 def trial_hash(trial: Trial) -> str:
-    """The content hash of a trial's inputs and settings (hex SHA-256)."""
+    """The content hash of a trial's analysis: its inputs and settings (hex SHA-256). Its
+    syntheses have their own (:func:`~.batch_record.pair_hash`), so that adding, changing
+    or retrying a pair leaves the analysis done."""
     inputs = {role: file_digest(path) for role, path in sorted(trial.inputs().items())}
     described = {
         "format": HASH_FORMAT,
@@ -103,8 +117,6 @@ def trial_hash(trial: Trial) -> str:
         "model": None if "model" in inputs else trial.model,
         "settings": asdict(trial.settings),
     }
-    if trial.synthesis.pairs:  # absent otherwise: the hashes of analyses only stay the same
-        described["synthesis"] = asdict(trial.synthesis)
     text = json.dumps(described, sort_keys=True, allow_nan=True)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
@@ -118,7 +130,8 @@ def empty_row(trial: Trial, status: str, message: str = "", output: str = "") ->
 
 def run_trial(trial: Trial, out_root: str | Path, force: bool = False,
               cancel=None) -> dict:
-    """Analyse one trial into ``out_root/<trial folder>`` and return its row.
+    """Analyse one trial into ``out_root/<trial folder>`` and synthesise its pairs; only
+    what is not done (see the module docstring) unless ``force``.
 
     Parameters
     ----------
@@ -126,7 +139,7 @@ def run_trial(trial: Trial, out_root: str | Path, force: bool = False,
     out_root : str or Path
         The study's output folder.
     force : bool
-        Run even if the inputs and settings are those of the last successful run.
+        Run the analysis and every pair even if they are done.
     cancel : CancelToken, optional
         For a run in the calling process; a cancelled trial gets status ``cancelled``.
 
@@ -143,11 +156,10 @@ def run_trial(trial: Trial, out_root: str | Path, force: bool = False,
         return _failed(trial, folder, trial.problem, t0)
     try:
         digest = trial_hash(trial)
-        if not force:
-            kept = _unchanged_row(folder, digest)
-            if kept is not None:
-                return kept
-        row = _analyse(trial, out_root, folder, digest, cancel)
+        record = None if force else read_record(folder, digest)
+        if record is not None:
+            return _complete(trial, folder, digest, record, t0, cancel)
+        row = _analyse(trial, out_root, folder, digest, t0, cancel)
     except Cancelled:
         return empty_row(trial, "cancelled", "cancelled before it finished; nothing written",
                          output)
@@ -158,24 +170,6 @@ def run_trial(trial: Trial, out_root: str | Path, force: bool = False,
     except Exception as error:  # noqa: BLE001 - one trial's bug must not stop the study
         message = f"internal error {type(error).__name__}: {error}"
         return _failed(trial, folder, message, t0, traceback.format_exc())
-    row["run_time_s"] = time.perf_counter() - t0
-    if "failed" not in str(row.get("synthesis_status") or ""):
-        _write_hash_file(folder, digest, row)
-    return row
-
-
-def _unchanged_row(folder: Path, digest: str) -> dict | None:
-    try:
-        stored = json.loads((folder / HASH_FILE).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    if (not isinstance(stored, dict) or stored.get("hash") != digest
-            or not (folder / "summary.json").is_file()):
-        return None
-    row = dict.fromkeys(SUMMARY_COLUMNS)
-    row.update({k: v for k, v in stored.get("row", {}).items() if k in row})
-    row["status"] = "unchanged"
-    row["message"] = f"inputs and settings unchanged since {stored.get('finished', '?')}"
     return row
 
 
@@ -195,10 +189,14 @@ def load_inputs(trial: Trial):
                              **asdict(trial.settings))
 
 
-def _analyse(trial: Trial, out_root: Path, folder: Path, digest: str, cancel) -> dict:
+def _analyse(trial: Trial, out_root: Path, folder: Path, digest: str, t0: float,
+             cancel) -> dict:
+    """The whole trial: read, analyse, save the motion for syntheses, synthesise every
+    pair; all into a new folder that replaces ``folder`` when complete."""
     from musclemotion.core.pipeline import analyze
 
     from .results import summary, write_analysis
+    from .synthesis_inputs import analysis_source
     from .trial_inputs import scaling_summary
 
     loaded = load_inputs(trial)
@@ -214,63 +212,156 @@ def _analyse(trial: Trial, out_root: Path, folder: Path, digest: str, cancel) ->
                                       "read_seconds": loaded.read_seconds,
                                       "scaling": scaling_summary(loaded.scaling),
                                       "trial": trial.name, "input_hash": digest})
-        outcomes = [_synthesise(trial, loaded, result, pair, scratch, digest, cancel)
-                    for pair in trial.synthesis.pairs]
+        source = analysis_source(result, capture)
+        _save_source(source, scratch)
+        row = _result_row(trial, result, summary(result, capture.start_time_s), folder.name)
+        record = new_record(digest, row)
+        outcomes = []
+        for pair in trial.synthesis.pairs:
+            pair_digest = pair_hash(digest, trial.synthesis, pair)
+            outcome = _synthesise(trial, source, pair, scratch, pair_digest, cancel)
+            record_pair(record, pair, pair_digest, outcome)
+            outcomes.append(outcome)
+        row["run_time_s"] = time.perf_counter() - t0
+        record["row"] = row
+        write_record(scratch, record)
         _replace_folder(scratch, folder)
     except BaseException:
         shutil.rmtree(scratch, ignore_errors=True)
         raise
-    row = _result_row(trial, result, summary(result, capture.start_time_s), folder.name)
-    if outcomes:
-        row.update(_synthesis_cells(trial, outcomes))
-    return row
+    return {**row, **_synthesis_cells(trial, outcomes)} if outcomes else row
 
 
-def _synthesise(trial: Trial, loaded, analysis, pair: tuple[float, float],
-                trial_folder: Path, digest: str, cancel) -> dict:
-    """Synthesise the motion between the two times of ``pair`` into its folder inside
-    ``trial_folder``, from the trial's ``analysis`` (its kinematics, contacts and floor:
-    the capture is not read or fitted again); its outcome (status, message, criterion
-    value, seconds, ZMP inside fraction). Raises only :class:`Cancelled`."""
+def _complete(trial: Trial, folder: Path, digest: str, record: dict, t0: float,
+              cancel) -> dict:
+    """A trial whose analysis is done and current: keep it, run only the pairs not done
+    (new, changed or failed), drop the folders of pairs no longer asked for."""
+    request = trial.synthesis
+    wanted = {synthesis_folder(*pair) for pair in request.pairs}
+    dropped = [name for name in record["syntheses"] if name not in wanted]
+    for name in dropped:
+        shutil.rmtree(folder / name, ignore_errors=True)
+        del record["syntheses"][name]
+    digests = [pair_hash(digest, request, pair) for pair in request.pairs]
+    kept = [done_outcome(record, folder, pair, d)
+            for pair, d in zip(request.pairs, digests, strict=True)]
+    row = {**dict.fromkeys(SUMMARY_COLUMNS), **{k: v for k, v in record["row"].items()
+                                                if k in SUMMARY_COLUMNS}}
+    row.update(status="unchanged",
+               message=f"inputs and settings unchanged since {record.get('finished', '?')}")
+    todo = [i for i, outcome in enumerate(kept) if outcome is None]
+    if not todo:
+        if dropped:
+            write_record(folder, record)
+        return {**row, **_synthesis_cells(trial, kept)} if kept else row
+    source, origin = _trial_source(trial, folder, cancel)
+    try:
+        for i in todo:
+            pair = request.pairs[i]
+            kept[i] = _synthesise(trial, source, pair, folder, digests[i], cancel)
+            record_pair(record, pair, digests[i], kept[i])
+            write_record(folder, record)  # each pair as it is done: a cancel keeps it
+    except Cancelled:
+        return empty_row(trial, "cancelled", "cancelled during its syntheses; the analysis "
+                         "and the syntheses that finished are kept", folder.name)
+    again = ", ".join(f"{a:g}:{b:g}" for a, b in (request.pairs[i] for i in todo))
+    row["message"] = (f"analysis unchanged since {record.get('finished', '?')}; "
+                      f"synthesised {again} {origin}")
+    row["run_time_s"] = time.perf_counter() - t0
+    return {**row, **_synthesis_cells(trial, kept)}
+
+
+def _save_source(source, folder: Path) -> None:
+    """Save the trial's motion for later syntheses, where the model file can hold its model
+    (else a later pair analyses the trial again, :func:`_trial_source`)."""
+    from .synthesis_source import write_synthesis_source
+
+    with contextlib.suppress(ValueError, OSError):
+        write_synthesis_source(source, folder)
+
+
+def _trial_source(trial: Trial, folder: Path, cancel):
+    """The trial's motion for its syntheses, and where it came from (for the message).
+
+    Read back from ``synthesis_source/`` (saved by the trial's analysis), the usual case.
+    Only where nothing saved can be used (no such folder, another format, a model the
+    model file cannot hold) is the trial read and analysed again, without muscle forces
+    (the syntheses need none of the capture's) and without rewriting its result files (the
+    hash says they are of these inputs and settings); the motion is then saved for next
+    time.
+    """
+    from .synthesis_source import read_synthesis_source
+
+    try:
+        return read_synthesis_source(folder), "from the saved analysis"
+    except InputFileError as error:
+        why = str(error)
+    from musclemotion.core.pipeline import analyze
+
+    from .synthesis_inputs import analysis_source
+
+    loaded = load_inputs(trial)
+    result = analyze(loaded.model, loaded.capture, replace(loaded.settings, muscles=False),
+                     cancel=cancel)
+    source = analysis_source(result, loaded.capture)
+    _save_source(source, folder)
+    return source, f"after analysing again (no saved analysis to use: {why})"
+
+
+def _synthesise(trial: Trial, source, pair: tuple[float, float], trial_folder: Path,
+                digest: str, cancel) -> dict:
+    """Synthesise the motion between the two times of ``pair`` from the trial's motion
+    ``source`` (:class:`~.synthesis_inputs.MotionSource`) into a new folder that replaces
+    its folder inside ``trial_folder``; its outcome (status, message, criterion value,
+    seconds, ZMP inside fraction). Raises only :class:`Cancelled`."""
     from musclemotion.core.synthesis import SynthesisSettings, synthesize
 
-    from .synthesis_inputs import synthesis_inputs_from_analysis
+    from .synthesis_inputs import synthesis_inputs_from_source
     from .synthesis_results import write_synthesis
 
     request = trial.synthesis
-    out = trial_folder / synthesis_folder(*pair)
+    name = synthesis_folder(*pair)
+    scratch = Path(tempfile.mkdtemp(prefix=f".{name}.", dir=trial_folder))
     details = None
     try:
-        inputs = synthesis_inputs_from_analysis(analysis, loaded.capture, pair[0], pair[1])
-        settings = SynthesisSettings(criterion=request.criterion, harmonics=request.harmonics,
-                                     samples=request.samples, stabilise=request.stabilise,
-                                     max_iterations=request.max_iterations)
-        result = synthesize(inputs.model, inputs.boundary, settings,
-                            reference=inputs.reference, output_times=inputs.frames,
-                            cancel=cancel)
-        write_synthesis(result, out, inputs.clock, {
-            "inputs": {"capture": str(trial.capture), "model": trial.model,
-                       "from_s": pair[0], "to_s": pair[1]},
-            "read_seconds": inputs.read_seconds, "trial": trial.name, "input_hash": digest})
-        info = result.summary()
-        return {"status": "ok", "message": _warnings_text(info["warnings"]),
-                "criterion_value": info["criterion_value"], "seconds": info["seconds"],
-                "zmp_inside_fraction": info["zmp_inside_fraction"]}
-    except Cancelled:
-        raise
-    except MuscleMotionError as error:
-        message = str(error)
-    except MemoryError:
-        message = "out of memory; try fewer samples or harmonics"
-    except Exception as error:  # noqa: BLE001 - one synthesis's bug must not stop the trial
-        message = f"internal error {type(error).__name__}: {error}"
-        details = traceback.format_exc()
-    with contextlib.suppress(OSError):
-        out.mkdir(parents=True, exist_ok=True)
-        with atomic_open(out / ERROR_FILE) as handle:
-            handle.write(f"{trial.name} {pair[0]:g}:{pair[1]:g}: {message}\n")
-            if details:
-                handle.write("\n" + details)
+        try:
+            inputs = synthesis_inputs_from_source(source, pair[0], pair[1])
+            settings = SynthesisSettings(criterion=request.criterion,
+                                         harmonics=request.harmonics,
+                                         samples=request.samples, stabilise=request.stabilise,
+                                         max_iterations=request.max_iterations)
+            result = synthesize(inputs.model, inputs.boundary, settings,
+                                reference=inputs.reference, output_times=inputs.frames,
+                                cancel=cancel)
+            write_synthesis(result, scratch, inputs.clock, {
+                "inputs": {"capture": str(trial.capture), "model": trial.model,
+                           "from_s": pair[0], "to_s": pair[1]},
+                "read_seconds": inputs.read_seconds, "trial": trial.name,
+                "input_hash": digest})
+            info = result.summary()
+            outcome = {"status": "ok", "message": _warnings_text(info["warnings"]),
+                       "criterion_value": info["criterion_value"], "seconds": info["seconds"],
+                       "zmp_inside_fraction": info["zmp_inside_fraction"]}
+        except Cancelled:
+            raise
+        except MuscleMotionError as error:
+            message = str(error)
+        except MemoryError:
+            message = "out of memory; try fewer samples or harmonics"
+        except Exception as error:  # noqa: BLE001 - one synthesis's bug must not stop the trial
+            message = f"internal error {type(error).__name__}: {error}"
+            details = traceback.format_exc()
+        else:
+            _replace_folder(scratch, trial_folder / name)
+            return outcome
+        with contextlib.suppress(OSError):  # the row says why, if not error.txt too
+            with atomic_open(scratch / ERROR_FILE) as handle:
+                handle.write(f"{trial.name} {pair[0]:g}:{pair[1]:g}: {message}\n")
+                if details:
+                    handle.write("\n" + details)
+            _replace_folder(scratch, trial_folder / name)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)  # nothing left once it is in place
     return {"status": "failed", "message": message}
 
 
@@ -360,14 +451,6 @@ def _failed(trial: Trial, folder: Path, message: str, t0: float,
     row = empty_row(trial, "failed", message, folder.name)
     row["run_time_s"] = time.perf_counter() - t0
     return row
-
-
-def _write_hash_file(folder: Path, digest: str, row: dict) -> None:
-    finished = datetime.now(UTC).astimezone().isoformat(timespec="seconds")
-    with atomic_open(folder / HASH_FILE) as handle:
-        json.dump({"format": HASH_FORMAT, "hash": digest, "finished": finished, "row": row},
-                  handle, indent=2, allow_nan=True)
-        handle.write("\n")
 
 
 # ----------------------------------------------------------------------------------

@@ -50,10 +50,11 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from musclemotion.core.errors import InputFileError, MuscleMotionError
+from musclemotion.core.synthesis_names import CRITERIA as SYNTHESIS_CRITERIA
+from musclemotion.core.synthesis_names import DEFAULT_CRITERION
 
 from .model_file import SUFFIX as MODEL_FILE_SUFFIX
 from .models import is_builtin
-from .synthesis_inputs import CRITERIA as SYNTHESIS_CRITERIA
 
 CAPTURE_SUFFIXES = (".c3d", ".trc")
 GRF_SUFFIXES = (".mot", ".sto")
@@ -122,7 +123,7 @@ class SynthesisRequest:
     """
 
     pairs: tuple[tuple[float, float], ...] = ()
-    criterion: str = "muscle-action"
+    criterion: str = DEFAULT_CRITERION
     harmonics: int = 3
     samples: int = 21
     max_iterations: int = 60

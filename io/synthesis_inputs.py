@@ -23,8 +23,6 @@ import numpy as np
 from musclemotion.core.errors import DataMismatchError, InputFileError
 from musclemotion.core.model import BodyModel
 
-#: What a synthesis may minimise (:class:`musclemotion.core.synthesis.SynthesisSettings`).
-CRITERIA = ("muscle-action", "torque", "torque-change", "muscle-work")
 #: How each source of contact events is named in the notes.
 EVENT_ORIGINS = {"capture": "the capture's events",
                  "plates": "force-plate contacts", "loads": "the external loads",
@@ -33,6 +31,49 @@ EVENT_ORIGINS = {"capture": "the capture's events",
 PAD_S = 0.3
 #: The filter of a coordinates file's motion, Hz.
 COORDINATES_LOWPASS_HZ = 6.0
+
+
+@dataclass(frozen=True)
+class MotionSource:
+    """A captured motion on a model, and what the contact events may come from: what the
+    boundary conditions of any two of its times are built from.
+
+    Attributes
+    ----------
+    model : BodyModel
+        The model the motion is of (the subject's, as analysed).
+    times : ndarray, shape (N,)
+        s, on the motion's clock.
+    q, qd, qdd : ndarray, shape (N, n)
+        Coordinates and their first two time derivatives, rad / m (per s, per s^2).
+    clock : float
+        Added to the motion's times to put them on the capture's clock, s.
+    events : tuple of Event
+        The capture's gait events.
+    contacts : tuple of PlateContact
+        The force plates' contacts, each given to a foot.
+    loads : tuple of ExternalLoad
+        The capture's external loads.
+    floor : float or None
+        Height of the plates' surface, m; None where there are no plates.
+    notes : tuple of str
+        Where the postures came from, and the analysis' warnings.
+    warnings : tuple of str
+        What the user should see (also among ``notes``).
+    """
+
+    model: BodyModel
+    times: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    clock: float = 0.0
+    events: tuple = ()
+    contacts: tuple = ()
+    loads: tuple = ()
+    floor: float | None = None
+    notes: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -135,12 +176,8 @@ def synthesis_inputs_from_analysis(analysis, capture, t_from: float, t_to: float
         Covering both times.
     capture : musclemotion.core.capture.Capture
         The analysed capture (its events and external loads).
-    t_from, t_to, events, accelerations
-        As :func:`load_synthesis_inputs`.
-    event_source : {"auto", "capture", "plates", "loads", "none"}
-        Where the contact events come from when ``events`` is None: the capture's events,
-        the plates' contacts, the external loads, none, or (``"auto"``) the first of the
-        three the capture has.
+    t_from, t_to, events, accelerations, event_source
+        As :func:`synthesis_inputs_from_source`.
 
     Raises
     ------
@@ -148,19 +185,56 @@ def synthesis_inputs_from_analysis(analysis, capture, t_from: float, t_to: float
         Times outside the analysis, events that contradict the postures.
     """
     began = time.perf_counter()
+    return synthesis_inputs_from_source(analysis_source(analysis, capture), t_from, t_to,
+                                        events=events, accelerations=accelerations,
+                                        event_source=event_source, began=began)
+
+
+def analysis_source(analysis, capture) -> MotionSource:
+    """The motion of an analysed capture: its model, kinematics, events, plates' contacts,
+    external loads and floor (the plates' surface, where it has plates)."""
     kin = analysis.kinematics
-    source = {"model": analysis.model, "times": kin.times, "q": kin.q, "qd": kin.qd,
-              "qdd": kin.qdd, "clock": 0.0, "events": capture.events,
-              "contacts": analysis.ground.contacts, "loads": capture.external_loads,
-              "floor": analysis.balance.ground_height if capture.force_plates else None,
-              "notes": (f"postures from the trial's analysis "
-                        f"({1000 * float(np.nanmean(analysis.ik.rms_error)):.1f} mm RMS)",)
-              + tuple(analysis.warnings), "warnings": ()}
+    notes = (f"postures from the trial's analysis "
+             f"({1000 * float(np.nanmean(analysis.ik.rms_error)):.1f} mm RMS)",)
+    return MotionSource(
+        model=analysis.model, times=kin.times, q=kin.q, qd=kin.qd, qdd=kin.qdd,
+        events=tuple(capture.events), contacts=tuple(analysis.ground.contacts),
+        loads=tuple(capture.external_loads),
+        floor=float(analysis.balance.ground_height) if capture.force_plates else None,
+        notes=notes + tuple(analysis.warnings))
+
+
+def synthesis_inputs_from_source(source: MotionSource, t_from: float, t_to: float, *,
+                                 events: Sequence[str] | None = None,
+                                 accelerations: str = "capture", event_source: str = "auto",
+                                 began: float | None = None) -> SynthesisInputs:
+    """The boundary conditions between two times of a motion (:class:`MotionSource`).
+
+    Parameters
+    ----------
+    source : MotionSource
+        Covering both times (e.g. :func:`analysis_source`, or one read back by
+        :func:`musclemotion.io.synthesis_source.read_synthesis_source`).
+    t_from, t_to, events, accelerations
+        As :func:`load_synthesis_inputs`; typed ``events`` are named "typed" in the notes.
+    event_source : {"auto", "capture", "plates", "loads", "none"}
+        Where the contact events come from when ``events`` is None: the capture's events,
+        the plates' contacts, the external loads, none, or (``"auto"``) the first of the
+        three the source has.
+    began : float, optional
+        ``time.perf_counter()`` when reading began (for ``read_seconds``); now by default.
+
+    Raises
+    ------
+    MuscleMotionError
+        Times outside the motion, events that contradict the postures.
+    """
+    began = time.perf_counter() if began is None else began
     return _inputs(source, t_from, t_to, events, accelerations, began, event_source,
                    given_as="typed")
 
 
-def _inputs(source: dict, t_from: float, t_to: float, events, accelerations: str,
+def _inputs(source: MotionSource, t_from: float, t_to: float, events, accelerations: str,
             began: float, event_source: str = "auto",
             given_as: str = "given on the command line") -> SynthesisInputs:
     """Boundary states, contact events and output frames from a motion ``source``."""
@@ -174,13 +248,13 @@ def _inputs(source: dict, t_from: float, t_to: float, events, accelerations: str
     )
     from musclemotion.core.zmp import default_feet
 
-    body = source["model"]
-    times, q = source["times"], source["q"]
+    body = source.model
+    times, q = source.times, source.q
     start, end = boundary_states(times, q, t_from, t_to, accelerations=accelerations,
-                                 qd=source["qd"], qdd=source["qdd"])
+                                 qd=source.qd, qdd=source.qdd)
     feet = default_feet(body)
-    clock = source["clock"]  # capture-clock time = motion time + clock
-    warnings = tuple(source["warnings"])
+    clock = source.clock  # capture-clock time = motion time + clock
+    warnings = tuple(source.warnings)
     if events is not None:
         found = tuple(_shift(e, -clock) for e in parse_events(events))
         origin = given_as
@@ -189,33 +263,33 @@ def _inputs(source: dict, t_from: float, t_to: float, events, accelerations: str
                           for e in found if not start.time < e.time < end.time)
     else:
         if event_source == "auto":
-            event_source = ("capture" if source["events"] else "plates" if source["contacts"]
-                            else "loads" if source["loads"] else "none")
+            event_source = ("capture" if source.events else "plates" if source.contacts
+                            else "loads" if source.loads else "none")
         if event_source == "capture":
-            found = events_from_capture(source["events"], start.time, end.time)
+            found = events_from_capture(source.events, start.time, end.time)
         elif event_source == "plates":
-            if not source["contacts"]:
+            if not source.contacts:
                 raise DataMismatchError(
                     "the analysis found no force-plate contacts to take the events from",
                     hint="Take the events from the capture or type them.")
-            found = events_from_plate_contacts(source["contacts"], start.time, end.time)
+            found = events_from_plate_contacts(source.contacts, start.time, end.time)
         elif event_source == "loads":
-            if not source["loads"]:
+            if not source.loads:
                 raise DataMismatchError("the capture has no external loads to take the "
                                         "events from", hint="Take the events from the "
                                         "capture or type them.")
-            found = events_from_loads(body, source["loads"], feet, start.time, end.time)
+            found = events_from_loads(body, source.loads, feet, start.time, end.time)
         elif event_source == "none":
             found = ()
         else:
             raise ValueError(f"unknown event source {event_source!r}")
         origin = EVENT_ORIGINS[event_source]
     boundary = boundary_conditions(body, start, end, feet=feet, events=found,
-                                   notes=(f"contact events: {origin}",) + source["notes"],
-                                   floor=source.get("floor"))
+                                   notes=(f"contact events: {origin}",) + source.notes,
+                                   floor=source.floor)
     frames = times[(times >= start.time - 1e-9) & (times <= end.time + 1e-9)]
     return SynthesisInputs(model=body, boundary=boundary, reference=(times, q),
-                           frames=frames, clock=clock, notes=source["notes"],
+                           frames=frames, clock=clock, notes=source.notes,
                            events_origin=origin, warnings=warnings,
                            read_seconds=time.perf_counter() - began)
 
@@ -235,7 +309,7 @@ def _load(model, height_m=None, mass_kg=None) -> BodyModel:
 
 
 def _read_motion(path: Path, t_from: float, t_to: float, model, grf, external_loads,
-                 analysis_settings) -> dict:
+                 analysis_settings) -> MotionSource:
     """The model and the captured coordinates over time, with events, plate contacts and
     external loads where the capture has them; times on the motion's clock (``clock`` is
     added to get the capture's)."""
@@ -257,9 +331,8 @@ def _read_motion(path: Path, t_from: float, t_to: float, model, grf, external_lo
             f"{len(read.missing)} coordinate(s) not in {path.name} are held at 0, as OpenSim "
             f"does: {', '.join(read.missing)}",)
         notes = (f"coordinates from {path}, low-passed at {COORDINATES_LOWPASS_HZ:g} Hz",)
-        return {"model": body, "times": kin.times, "q": kin.q, "qd": kin.qd,
-                "qdd": kin.qdd, "clock": 0.0, "events": (), "contacts": (), "loads": (),
-                "notes": notes + warnings, "warnings": warnings}
+        return MotionSource(model=body, times=kin.times, q=kin.q, qd=kin.qd, qdd=kin.qdd,
+                            notes=notes + warnings, warnings=warnings)
     from musclemotion.core.pipeline import AnalysisSettings, analyze
 
     from .capture_reader import read_capture
@@ -277,12 +350,8 @@ def _read_motion(path: Path, t_from: float, t_to: float, model, grf, external_lo
                                 path=path)
     settings = analysis_settings or AnalysisSettings()
     analysis = analyze(body, capture, replace(settings, start_s=t0, end_s=t1, muscles=False))
-    kin = analysis.kinematics
-    return {"model": body, "times": kin.times, "q": kin.q, "qd": kin.qd, "qdd": kin.qdd,
-            "clock": 0.0, "events": capture.events, "contacts": analysis.ground.contacts,
-            "loads": capture.external_loads,
-            # the plates' surface is the floor (a fitted toe may sit below it)
-            "floor": analysis.balance.ground_height if capture.force_plates else None,
-            "notes": (f"postures by inverse kinematics of {path} "
-                      f"({1000 * float(np.nanmean(analysis.ik.rms_error)):.1f} mm RMS)",)
-            + tuple(analysis.warnings), "warnings": ()}
+    # the floor is the plates' surface (a fitted toe may sit below it)
+    source = analysis_source(analysis, capture)
+    return replace(source, notes=(f"postures by inverse kinematics of {path} "
+                                  f"({1000 * float(np.nanmean(analysis.ik.rms_error)):.1f} mm "
+                                  "RMS)",) + tuple(analysis.warnings))

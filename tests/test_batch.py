@@ -370,7 +370,9 @@ def test_batch_synthesize(tmp_path, capsys):
     assert int(late["frames"]) == 41
     assert (out / "late" / "kinematics.mot").is_file()
     assert "not both within" in (out / "late" / "synthesis_3_9" / "error.txt").read_text()
-    assert not (out / "late" / HASH_FILE).exists()  # tried again next time
+    # the analysis is recorded as done, the pair as failed (tried again next time)
+    record = json.loads((out / "late" / HASH_FILE).read_text())
+    assert record["syntheses"]["synthesis_3_9"]["outcome"]["status"] == "failed"
 
     stamp = (folder / "synthesized.mot").stat().st_mtime_ns
     assert main([*args, "--workers", "2"]) == 1
@@ -378,7 +380,9 @@ def test_batch_synthesize(tmp_path, capsys):
     assert again["walk"]["status"] == "unchanged"
     assert again["walk"]["synthesis_criterion_value"] == walk["synthesis_criterion_value"]
     assert (folder / "synthesized.mot").stat().st_mtime_ns == stamp
-    assert (again["late"]["status"], again["late"]["synthesis_status"]) == ("ok", "failed")
+    assert (again["late"]["status"], again["late"]["synthesis_status"]) == ("unchanged",
+                                                                            "failed")
+    assert "synthesised 3:9 from the saved analysis" in again["late"]["message"]
 
 
 def test_study_table_synthesis_columns(tmp_path):
@@ -410,21 +414,104 @@ def test_study_table_synthesis_columns(tmp_path):
     assert [t.synthesis for t in read_study(tmp_path / "folder", synthesis=given)] == [given]
 
 
-def test_trial_hash_follows_the_synthesis(tmp_path):
-    """Pairs and their settings are in the hash; without pairs it is the analysis' own."""
+def test_hashes_of_the_analysis_and_of_each_pair(tmp_path):
+    """The trial's hash is its analysis' alone (pairs and their settings leave it the
+    same); each pair's follows the trial's, its two times and the synthesis settings, not
+    the other pairs."""
+    from musclemotion.io.batch_record import pair_hash
     from musclemotion.io.study import SynthesisRequest
 
     capture = tmp_path / "a.c3d"
     shutil.copy(sample_capture_path(), capture)
     plain = trial_hash(Trial(name="a", capture=capture))
-    unused = SynthesisRequest(harmonics=1)  # no pairs: nothing to synthesise
-    assert trial_hash(Trial(name="a", capture=capture, synthesis=unused)) == plain
     one = SynthesisRequest(pairs=((1.0, 1.5),))
-    hashes = {trial_hash(Trial(name="a", capture=capture, synthesis=s))
-              for s in (one, SynthesisRequest(pairs=((1.0, 1.6),)),
-                        SynthesisRequest(pairs=((1.0, 1.5),), harmonics=1),
-                        SynthesisRequest(pairs=((1.0, 1.5),), criterion="torque"))}
-    assert len(hashes) == 4 and plain not in hashes
+    assert trial_hash(Trial(name="a", capture=capture, synthesis=one)) == plain
+    two = SynthesisRequest(pairs=((1.0, 1.5), (2.0, 2.5)))
+    assert pair_hash(plain, one, (1.0, 1.5)) == pair_hash(plain, two, (1.0, 1.5))
+    hashes = {pair_hash(plain, one, (1.0, 1.5)), pair_hash(plain, one, (1.0, 1.6)),
+              pair_hash(plain, SynthesisRequest(harmonics=1), (1.0, 1.5)),
+              pair_hash(plain, SynthesisRequest(criterion="torque"), (1.0, 1.5)),
+              pair_hash("0" * 64, one, (1.0, 1.5))}
+    assert len(hashes) == 5
+
+
+def test_a_failing_pair_reruns_only_itself(tmp_path, monkeypatch):
+    """A pair whose synthesis always raises: across two batches the trial is read and
+    analysed once; the second runs only that pair again, from the analysis saved in the
+    trial's folder (the other pair and the analysis' files are kept), and still exits 1
+    with the pair's error.txt and its cells in the study table. Without the saved
+    analysis the trial is analysed once more (no muscles, no files rewritten); a pair no
+    longer asked for loses its folder, and nothing runs."""
+    import musclemotion.core.pipeline as pipeline
+    import musclemotion.core.synthesis as synthesis
+    from musclemotion.io import batch
+
+    analysed, read, synthesised = [], [], []
+    real_analyze, real_synthesize, real_load = (pipeline.analyze, synthesis.synthesize,
+                                                batch.load_inputs)
+
+    def analyze(model, capture, settings, **kwargs):
+        analysed.append(settings.muscles)
+        return real_analyze(model, capture, settings, **kwargs)
+
+    def synthesize(model, boundary, settings, **kwargs):
+        synthesised.append(round(boundary.start.time, 3))
+        if boundary.start.time > 1.45:
+            raise RuntimeError("this pair always fails")
+        return real_synthesize(model, boundary, settings, **kwargs)
+
+    def load_inputs(trial):
+        read.append(trial.name)
+        return real_load(trial)
+
+    monkeypatch.setattr(pipeline, "analyze", analyze)
+    monkeypatch.setattr(synthesis, "synthesize", synthesize)
+    monkeypatch.setattr(batch, "load_inputs", load_inputs)
+    shutil.copy(sample_capture_path(), tmp_path / "sample_walk.c3d")
+    table = tmp_path / "study.csv"
+    table.write_text("trial,capture,settings\nwalk,sample_walk.c3d,start=1.3; end=1.7\n",
+                     encoding="utf-8")
+    out = tmp_path / "out"
+    good = ["--synthesize", "1.35:1.6"]
+    args = ["batch", str(table), "--out", str(out), "--workers", "1", *SYNTH, "--quiet",
+            *good, "--synthesize", "1.5:1.65"]
+    folder = out / "walk"
+    failed_error = folder / "synthesis_1.5_1.65" / "error.txt"
+
+    assert main(args) == 1
+    assert (analysed, read, synthesised) == ([True], ["walk"], [1.35, 1.5])
+    row = _rows(out)["walk"]
+    assert (row["status"], row["synthesis_status"]) == ("ok", "ok;failed")
+    assert "1.5:1.65 failed: internal error RuntimeError: this pair always fails" in row[
+        "synthesis_message"]
+    assert "this pair always fails" in failed_error.read_text()
+    stamps = {f: (folder / f).stat().st_mtime_ns
+              for f in ("kinematics.mot", "synthesis_1.35_1.6/synthesized.mot")}
+
+    assert main(args) == 1  # the failure still fails the batch
+    assert (analysed, read, synthesised) == ([True], ["walk"], [1.35, 1.5, 1.5])
+    row = _rows(out)["walk"]
+    assert (row["status"], row["synthesis_status"]) == ("unchanged", "ok;failed")
+    assert "synthesised 1.5:1.65 from the saved analysis" in row["message"]
+    assert "this pair always fails" in row["synthesis_message"]
+    assert "this pair always fails" in failed_error.read_text()
+    assert {f: (folder / f).stat().st_mtime_ns for f in stamps} == stamps
+
+    shutil.rmtree(folder / "synthesis_source")
+    assert main(args) == 1
+    assert (analysed, read, synthesised) == ([True, False], ["walk", "walk"],
+                                             [1.35, 1.5, 1.5, 1.5])
+    assert "after analysing again" in _rows(out)["walk"]["message"]
+    assert {f: (folder / f).stat().st_mtime_ns for f in stamps} == stamps
+    assert (folder / "synthesis_source" / "motion.npz").is_file()  # saved for next time
+
+    assert main(["batch", str(table), "--out", str(out), "--workers", "1", *SYNTH,
+                 "--quiet", *good]) == 0
+    assert len(analysed) == 2 and len(synthesised) == 4
+    row = _rows(out)["walk"]
+    assert (row["status"], row["synthesis"], row["synthesis_status"]) == (
+        "unchanged", "1.35:1.6", "ok")
+    assert not failed_error.parent.exists()
 
 
 def test_dask_cluster_synthesises(tmp_path):

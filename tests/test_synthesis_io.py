@@ -192,3 +192,103 @@ def test_inputs_from_an_analysis_by_event_source() -> None:
     assert plates.boundary.floor == pytest.approx(analysis.balance.ground_height)
     with pytest.raises(DataMismatchError, match="no external loads"):
         synthesis_inputs_from_analysis(analysis, capture, 1.35, 1.6, event_source="loads")
+
+
+def _same_boundary(a, b) -> None:
+    for end in ("start", "end"):
+        sa, sb = getattr(a, end), getattr(b, end)
+        assert sa.time == sb.time
+        for name in ("q", "qd", "qdd"):
+            assert np.array_equal(getattr(sa, name), getattr(sb, name)), (end, name)
+    assert a.events == b.events and a.floor == b.floor and a.notes == b.notes
+    assert a.initial_contact == b.initial_contact
+
+
+@pytest.mark.parametrize("event_source", ["plates", "capture"])
+def test_a_saved_source_gives_the_analysis_own_inputs(tmp_path, event_source) -> None:
+    """A trial's motion written by io.synthesis_source and read back gives the boundary
+    conditions of the analysis itself, bit for bit (plates, events and floor of the
+    sample's C3D)."""
+    from musclemotion.core.builtin_model import default_model
+    from musclemotion.core.pipeline import AnalysisSettings, analyze
+    from musclemotion.io.capture_reader import read_capture
+    from musclemotion.io.synthesis_inputs import analysis_source, synthesis_inputs_from_source
+    from musclemotion.io.synthesis_source import read_synthesis_source, write_synthesis_source
+
+    capture = read_capture(sample_capture_path())
+    analysis = analyze(default_model(), capture,
+                       AnalysisSettings(start_s=1.2, end_s=1.8, muscles=False))
+    source = analysis_source(analysis, capture)
+    assert source.contacts and source.events and source.floor is not None
+    write_synthesis_source(source, tmp_path)
+    back = read_synthesis_source(tmp_path)
+    assert back.contacts == source.contacts and back.events == source.events
+    assert back.model.coordinate_names == source.model.coordinate_names
+    made = synthesis_inputs_from_source(source, T_FROM, T_TO, event_source=event_source)
+    again = synthesis_inputs_from_source(back, T_FROM, T_TO, event_source=event_source)
+    _same_boundary(made.boundary, again.boundary)
+    assert np.array_equal(made.frames, again.frames)
+
+
+def test_a_saved_source_keeps_external_loads(reference, tmp_path) -> None:
+    """A TRC trial's ExternalLoads survive the round trip (arrays exact), and the events
+    taken from them are the same."""
+    from musclemotion.core.pipeline import AnalysisSettings, analyze
+    from musclemotion.io.capture_reader import read_capture
+    from musclemotion.io.models import load_model
+    from musclemotion.io.synthesis_inputs import analysis_source, synthesis_inputs_from_source
+    from musclemotion.io.synthesis_source import read_synthesis_source, write_synthesis_source
+
+    walk = reference / "gait2354_walk"
+    capture = read_capture(walk / "subject01_walk1.trc", grf=walk / "subject01_walk1_grf.mot",
+                           external_loads=walk / "subject01_walk1_grf.xml")
+    analysis = analyze(load_model(walk / "subject01_simbody.osim"), capture,
+                       AnalysisSettings(start_s=0.4, end_s=1.5, muscles=False))
+    source = analysis_source(analysis, capture)
+    assert source.loads
+    write_synthesis_source(source, tmp_path)
+    back = read_synthesis_source(tmp_path)
+    for a, b in zip(source.loads, back.loads, strict=True):
+        assert (a.name, a.body, a.force_expressed_in) == (b.name, b.body, b.force_expressed_in)
+        for name in ("times", "force", "point", "torque"):
+            x, y = getattr(a, name), getattr(b, name)
+            assert (x is None and y is None) or np.array_equal(x, y), name
+    made = synthesis_inputs_from_source(source, 0.5, 1.3, event_source="loads")
+    again = synthesis_inputs_from_source(back, 0.5, 1.3, event_source="loads")
+    assert len(made.boundary.events) == 3  # right strike, left off, left strike
+    _same_boundary(made.boundary, again.boundary)
+
+
+def test_an_unusable_saved_source_is_one_error_naming_the_file(tmp_path) -> None:
+    from musclemotion.io.synthesis_source import read_synthesis_source
+
+    with pytest.raises(InputFileError, match="source.json: not found"):
+        read_synthesis_source(tmp_path)
+    folder = tmp_path / "synthesis_source"
+    folder.mkdir()
+    (folder / "source.json").write_text('{"format": "musclemotion-synthesis-source", '
+                                        '"format_version": 99}')
+    with pytest.raises(InputFileError, match="not a musclemotion-synthesis-source file of "
+                       "version 1"):
+        read_synthesis_source(tmp_path)
+
+
+def test_criterion_names_are_one_list_that_loads_nothing() -> None:
+    """The synthesis' criteria are core.synthesis_names' (one list), and the command line's
+    synthesis options import neither numpy nor the synthesis package."""
+    import subprocess
+    import sys
+
+    from musclemotion.core import synthesis_names
+    from musclemotion.core.synthesis import criteria
+    from musclemotion.io import study
+
+    assert criteria.CRITERIA is synthesis_names.CRITERIA
+    assert criteria.DEFAULT_CRITERION is synthesis_names.DEFAULT_CRITERION
+    assert study.SYNTHESIS_CRITERIA is synthesis_names.CRITERIA
+    code = ("import sys, musclemotion.cli.synthesis_options, musclemotion.cli.cmd_batch; "
+            "print(sorted(m for m in ('numpy', 'musclemotion.core.synthesis') "
+            "if m in sys.modules))")
+    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            check=True).stdout.strip()
+    assert loaded == "[]"

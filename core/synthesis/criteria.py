@@ -78,6 +78,7 @@ from ..errors import ModelError
 from ..kinematics import body_jacobians
 from ..model import BodyModel
 from ..muscle_geometry import muscle_geometry
+from ..synthesis_names import CRITERIA, DEFAULT_CRITERION
 from ..zmp import Foot, center_of_pressure, up_vector
 from .forces import smooth_forces
 from .phases import free_coordinates, root_coordinates
@@ -91,8 +92,6 @@ __all__ = [
     "SampleOutputs",
 ]
 
-CRITERIA = ("muscle-action", "torque", "torque-change", "muscle-work")
-DEFAULT_CRITERION = "muscle-action"
 MUSCLE_CRITERIA = ("muscle-action", "muscle-work")
 ACTIVATION_PENALTY = 100.0
 RESERVE_OPTIMAL_TORQUE = 100.0  # N m, see the module docstring
