@@ -1,5 +1,5 @@
-"""What the benchmarks share: the reference folder, best-of timing, and running OpenSim's
-tools quietly on a temporary copy of a trial (benchmarks only)."""
+"""What the benchmarks share: the reference folder, reading a trial, best-of timing, and
+running OpenSim's tools quietly on a temporary copy of a trial (benchmarks only)."""
 
 from __future__ import annotations
 
@@ -12,6 +12,10 @@ import tempfile
 import time
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
+
+from musclemotion.io.coordinates import read_coordinates
+from musclemotion.io.external_loads import read_external_loads
+from musclemotion.io.osim_model import read_osim
 
 REPO = Path(__file__).resolve().parent.parent
 REFERENCE = Path(os.environ.get("MUSCLEMOTION_REFERENCE", REPO.parent / "shared" / "reference"))
@@ -37,6 +41,15 @@ def reference_missing() -> bool:
     print(f"reference data not found at {REFERENCE} (set MUSCLEMOTION_REFERENCE)",
           file=sys.stderr)
     return True
+
+
+def read_trial(folder: Path):
+    """A reference trial's subject model, OpenSim 4.6's IK result on it
+    (:class:`~musclemotion.io.coordinates.CoordinatesFile`: times (F,) s, q (F, n) rad / m)
+    and its ground reactions (ExternalLoad tuple)."""
+    model = read_osim(folder / "subject01_simbody.osim")
+    ik = read_coordinates(model, folder / "opensim_4.6" / "ik.mot")
+    return model, ik, read_external_loads(folder / "subject01_walk1_grf.xml")
 
 
 def best_of(fn: Callable, repeat: int):
@@ -102,6 +115,17 @@ def trial_copy(folder: Path, names: Iterable[str], prefix: str, *,
         if ik_result:
             shutil.copy(folder / "opensim_4.6" / "ik.mot", tmp / IK_RESULT)
         yield tmp
+
+
+def opensim_poses(om, state, coordinates, q) -> Iterator[None]:
+    """Pose an OpenSim model (``om``, its ``state``) frame by frame: each frame's values
+    of ``q`` (F, n; rad / m) set on ``coordinates`` (OpenSim's, in the columns' order)
+    and positions realised; yields after each frame."""
+    for frame in q:
+        for coordinate, value in zip(coordinates, frame, strict=True):
+            coordinate.setValue(state, float(value), False)
+        om.realizePosition(state)
+        yield
 
 
 def run_tool(folder: Path, make_tool: Callable):

@@ -23,6 +23,7 @@ from bench_common import (
     REFERENCE,
     best_of,
     opensim_or_none,
+    read_trial,
     reference_missing,
     run_tool,
     trial_copy,
@@ -32,8 +33,6 @@ from bench_common import (
 from musclemotion.core.dynamics import newton_euler
 from musclemotion.core.external_loads import body_wrenches
 from musclemotion.core.kinematic_derivatives import coordinate_kinematics
-from musclemotion.io.external_loads import read_external_loads
-from musclemotion.io.osim_model import read_osim
 from musclemotion.io.storage import read_storage
 
 NEEDED = ("subject01_simbody.osim", "subject01_walk1_grf.mot", "subject01_walk1_grf.xml",
@@ -55,14 +54,11 @@ def run_opensim(folder: Path):
 
 def run_ours(folder: Path, repeat: int):
     start = time.perf_counter()
-    model = read_osim(folder / "subject01_simbody.osim")
-    rotational = {c.name for c in model.coordinates if c.kind == "rotational"}
-    ik = read_storage(folder / "opensim_4.6" / "ik.mot", angular=rotational)
-    loads = read_external_loads(folder / "subject01_walk1_grf.xml")
+    model, ik, loads = read_trial(folder)
     read_s = time.perf_counter() - start
-    q = np.column_stack([ik.column(n) for n in model.coordinate_names])
 
-    t_kin, kin = best_of(lambda: coordinate_kinematics(ik.time, q, 6.0, (0.0, 2.5)), repeat)
+    t_kin, kin = best_of(lambda: coordinate_kinematics(ik.times, ik.q, 6.0, (0.0, 2.5)),
+                         repeat)
     t_loads, applied = best_of(lambda: body_wrenches(model, kin.q, kin.times, loads), repeat)
     t_ne, ne = best_of(lambda: newton_euler(model, kin.q, kin.qd, kin.qdd, applied.wrench),
                      repeat)

@@ -19,12 +19,11 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-from bench_common import REFERENCE, best_of
+from bench_common import REFERENCE, best_of, opensim_poses
 
 from musclemotion.core import kinematics as K
+from musclemotion.io.coordinates import read_coordinates
 from musclemotion.io.osim_model import read_osim
-from musclemotion.io.storage import read_storage
 
 MODELS = {"gait2392": "gait2392_walk", "gait2354": "gait2354_walk"}
 
@@ -40,9 +39,7 @@ def main() -> int:
         return 1
     model_path = folder / "subject01_simbody.osim"
     model = read_osim(model_path)
-    rotational = {c.name for c in model.coordinates if c.kind == "rotational"}
-    ik = read_storage(folder / "opensim_4.6" / "ik.mot", angular=rotational)
-    q = K.full_coordinates(model, np.column_stack([ik.column(n) for n in model.coordinate_names]))
+    q = K.full_coordinates(model, read_coordinates(model, folder / "opensim_4.6" / "ik.mot").q)
     n_frames = q.shape[0]
 
     def ours():
@@ -78,10 +75,7 @@ def main() -> int:
     markers = [om.getMarkerSet().get(i) for i in range(om.getMarkerSet().getSize())]
 
     def theirs():
-        for frame in q:
-            for coordinate, value in zip(coordinates, frame, strict=True):
-                coordinate.setValue(state, float(value), False)
-            om.realizePosition(state)
+        for _ in opensim_poses(om, state, coordinates, q):
             for body in bodies:
                 body.getTransformInGround(state)
             for marker in markers:

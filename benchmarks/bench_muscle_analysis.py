@@ -23,7 +23,15 @@ import time
 from pathlib import Path
 
 import numpy as np
-from bench_common import REFERENCE, best_of, opensim_or_none, quiet, run_tool, trial_copy
+from bench_common import (
+    REFERENCE,
+    best_of,
+    opensim_or_none,
+    opensim_poses,
+    quiet,
+    run_tool,
+    trial_copy,
+)
 
 from musclemotion.cli.cmd_muscle_analysis import read_coordinates
 from musclemotion.cli.main import main as cli_main
@@ -98,10 +106,7 @@ def run_opensim_loop(folder: Path, model, q_full):
     muscles = om.getMuscles()
     paths = [muscles.get(i).getGeometryPath() for i in range(muscles.getSize())]
     start = time.perf_counter()
-    for row in q_full:
-        for handle, value in zip(handles, row, strict=True):
-            handle.setValue(state, float(value), False)
-        om.realizePosition(state)
+    for _ in opensim_poses(om, state, handles, q_full):
         for path in paths:
             path.getLength(state)
             for c in chosen:

@@ -28,6 +28,7 @@ from bench_common import (
     REFERENCE,
     best_of,
     opensim_or_none,
+    read_trial,
     reference_missing,
     run_tool,
     trial_copy,
@@ -39,9 +40,8 @@ from musclemotion.core.external_loads import body_wrenches
 from musclemotion.core.kinematic_derivatives import coordinate_kinematics
 from musclemotion.core.muscle_geometry import muscle_geometry, path_table
 from musclemotion.core.static_opt import muscle_forces
-from musclemotion.io.external_loads import read_external_loads
 from musclemotion.io.opensim_setup import read_so_setup
-from musclemotion.io.osim_model import read_actuators, read_osim
+from musclemotion.io.osim_model import read_actuators
 from musclemotion.io.storage import read_storage
 
 
@@ -64,16 +64,12 @@ def run_opensim(folder: Path):
 def run_ours(folder: Path, repeat: int) -> dict:
     start = time.perf_counter()
     setup = read_so_setup(folder / "setup_SO.xml")
-    model = read_osim(folder / "subject01_simbody.osim")
-    rotational = {c.name for c in model.coordinates if c.kind == "rotational"}
-    ik = read_storage(folder / "opensim_4.6" / "ik.mot", angular=rotational)
-    loads = read_external_loads(folder / "subject01_walk1_grf.xml")
+    model, ik, loads = read_trial(folder)
     actuators = [a for p in setup.force_set_files for a in read_actuators(p)]
     out = dict(model=model, setup=setup, actuators=actuators, read=time.perf_counter() - start)
-    q = np.column_stack([ik.column(n) for n in model.coordinate_names])
     steps = {}
     steps["filter+derivatives"], kin = best_of(lambda: coordinate_kinematics(
-        ik.time, q, setup.lowpass_cutoff_frequency, setup.time_range), repeat)
+        ik.times, ik.q, setup.lowpass_cutoff_frequency, setup.time_range), repeat)
     steps["external loads"], applied = best_of(
         lambda: body_wrenches(model, kin.q, kin.times, loads), repeat)
     steps["inverse dynamics"], ne = best_of(

@@ -844,12 +844,8 @@ def compliant_fibers(mp: MuscleParameters, tendon_force, mt_length, mt_velocity=
 
     Parameters
     ----------
-    mp : MuscleParameters
-    tendon_force : array_like, (F, M)
-        N.
-    mt_length, mt_velocity : array_like, (F, M)
-        m, m/s.
-    compliant : bool
+    mp, tendon_force, mt_length, mt_velocity, compliant
+        As :func:`activation_from_force`.
 
     Returns
     -------

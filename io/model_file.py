@@ -52,14 +52,6 @@ UNITS = {"length": "m", "mass": "kg", "angle": "rad", "force": "N", "time": "s",
 
 # --------------------------------------------------------------------------- functions
 
-def _plain(value):
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
-
-
 def function_to_spec(function) -> dict | None:
     """The plain-data form of a function (:func:`musclemotion.core.functions.to_spec`);
     ``None`` for the identity."""

@@ -291,6 +291,19 @@ def _fix_number(text: str) -> str:
     return text
 
 
+def _open_tool(path: str | Path, tag: str) -> tuple[_Reader, ET.Element]:
+    """A reader of the setup file ``path`` and its tool element ``tag``."""
+    reader = _Reader(Path(path))
+    return reader, _tool_element(reader, reader.parse(), (tag,))
+
+
+def _common_fields(reader: _Reader, tool: ET.Element) -> dict:
+    """What every tool's description but the Scale setup's reads alike: the setup file,
+    the tool's name and its model file."""
+    return {"path": reader.path, "name": tool.get("name", ""),
+            "model_file": reader.file(tool, "model_file")}
+
+
 def _tool_element(reader: _Reader, root: ET.Element, tags: tuple[str, ...]) -> ET.Element:
     if root.tag in tags:
         return root
@@ -345,13 +358,10 @@ def _ik_tasks(reader: _Reader, elem: ET.Element | None) -> tuple[dict, tuple]:
 
 def read_ik_setup(path: str | Path) -> IKSetup:
     """Read an OpenSim ``InverseKinematicsTool`` setup file."""
-    reader = _Reader(Path(path))
-    tool = _tool_element(reader, reader.parse(), ("InverseKinematicsTool",))
+    reader, tool = _open_tool(path, "InverseKinematicsTool")
     weights, tasks = _ik_tasks(reader, tool.find("IKTaskSet"))
     return IKSetup(
-        path=reader.path,
-        name=tool.get("name", ""),
-        model_file=reader.file(tool, "model_file"),
+        **_common_fields(reader, tool),
         marker_file=reader.file(tool, "marker_file"),
         coordinate_file=reader.file(tool, "coordinate_file"),
         time_range=reader.time_range(tool),
@@ -422,8 +432,7 @@ def _manual_scales(reader: _Reader, elem: ET.Element | None) -> tuple[ManualScal
 
 def read_scale_setup(path: str | Path) -> ScaleSetup:
     """Read an OpenSim ``ScaleTool`` setup file."""
-    reader = _Reader(Path(path))
-    tool = _tool_element(reader, reader.parse(), ("ScaleTool",))
+    reader, tool = _open_tool(path, "ScaleTool")
     maker = tool.find("GenericModelMaker")
     scaler_el = tool.find("ModelScaler")
     placer_el = tool.find("MarkerPlacer")
@@ -513,12 +522,9 @@ def read_marker_set(path: str | Path) -> tuple[MarkerDefinition, ...]:
 
 def read_id_setup(path: str | Path) -> IDSetup:
     """Read an OpenSim ``InverseDynamicsTool`` setup file."""
-    reader = _Reader(Path(path))
-    tool = _tool_element(reader, reader.parse(), ("InverseDynamicsTool",))
+    reader, tool = _open_tool(path, "InverseDynamicsTool")
     return IDSetup(
-        path=reader.path,
-        name=tool.get("name", ""),
-        model_file=reader.file(tool, "model_file"),
+        **_common_fields(reader, tool),
         coordinates_file=reader.file(tool, "coordinates_file"),
         external_loads_file=reader.file(tool, "external_loads_file"),
         time_range=reader.time_range(tool),
@@ -537,8 +543,7 @@ def read_id_setup(path: str | Path) -> IDSetup:
 
 def read_so_setup(path: str | Path) -> SOSetup:
     """Read an OpenSim ``AnalyzeTool`` setup that runs a ``StaticOptimization``."""
-    reader = _Reader(Path(path))
-    tool = _tool_element(reader, reader.parse(), ("AnalyzeTool",))
+    reader, tool = _open_tool(path, "AnalyzeTool")
     so = None
     for analysis in reader.set_objects(tool.find("AnalysisSet"), "AnalysisSet"):
         if analysis.tag == "StaticOptimization":
@@ -562,9 +567,7 @@ def read_so_setup(path: str | Path) -> SOSetup:
     if s0 is not None and s1 is not None and s1 < s0:
         raise reader.error("end_time", f"ends ({s1}) before it starts ({s0})")
     return SOSetup(
-        path=reader.path,
-        name=tool.get("name", ""),
-        model_file=reader.file(tool, "model_file"),
+        **_common_fields(reader, tool),
         coordinates_file=reader.file(tool, "coordinates_file"),
         states_file=reader.file(tool, "states_file"),
         speeds_file=reader.file(tool, "speeds_file"),

@@ -26,6 +26,7 @@ import numpy as np
 from musclemotion.core.errors import InputFileError
 
 from .atomic import atomic_open
+from .text_table import numeric_rows, read_lines, split_fields
 
 _NOT_ANGULAR = re.compile(
     r"(_t[xyz](?:$|[_/])"          # translational coordinates (pelvis_tx, pelvis_tx/value)
@@ -105,7 +106,7 @@ def read_storage(
         that are not numbers.
     """
     path = Path(path)
-    lines = _read_lines(path)
+    lines = read_lines(path, "not an OpenSim table (it is not text)")
     end = next((i for i, line in enumerate(lines) if line.strip().lower() == "endheader"), None)
     if end is None:
         raise InputFileError(
@@ -122,7 +123,9 @@ def read_storage(
             f"line {label_index + 1}: the first column must be 'time', not "
             f"{labels[0] if labels else 'nothing'!r}", path=path,
         )
-    values = _parse_rows(path, lines, label_index + 1, len(labels))
+    rows = [(i + 1, lines[i]) for i in range(label_index + 1, len(lines)) if lines[i].strip()]
+    values = numeric_rows(path, rows, len(labels), f"but the labels name {len(labels)} columns",
+                          "The columns do not match the header; export the file again.")
     _check_counts(path, metadata, values.shape[0], len(labels))
     in_degrees = metadata.get("inDegrees", "no").strip().lower() in ("yes", "true", "1")
     column_labels = tuple(labels[1:])
@@ -134,15 +137,6 @@ def read_storage(
         time=values[:, 0].copy(), labels=column_labels, data=data, metadata=metadata,
         in_degrees=in_degrees, angular=mask, name=name,
     )
-
-
-def _read_lines(path: Path) -> list[str]:
-    if not path.is_file():
-        raise InputFileError("no such file", path=path, hint="Check the path.")
-    try:
-        return path.read_text(encoding="utf-8").splitlines()
-    except UnicodeDecodeError:
-        raise InputFileError("not an OpenSim table (it is not text)", path=path) from None
 
 
 def _header(lines: list[str]) -> tuple[str, dict[str, str]]:
@@ -159,46 +153,10 @@ def _header(lines: list[str]) -> tuple[str, dict[str, str]]:
 
 
 def _split_labels(line: str) -> list[str]:
-    fields = line.split("\t") if "\t" in line else line.split()
-    fields = [f.strip() for f in fields]
+    fields = split_fields(line)
     while fields and fields[-1] == "":
         fields.pop()
     return fields
-
-
-def _parse_rows(path: Path, lines: list[str], start: int, n_columns: int) -> np.ndarray:
-    table = []
-    numbers = []
-    for index in range(start, len(lines)):
-        line = lines[index]
-        if not line.strip():
-            continue
-        fields = [f.strip() for f in line.split("\t")] if "\t" in line else line.split()
-        while len(fields) > n_columns and fields[-1] == "":
-            fields.pop()
-        if len(fields) != n_columns:
-            raise InputFileError(
-                f"line {index + 1} has {len(fields)} values but the labels name "
-                f"{n_columns} columns", path=path,
-                hint="The columns do not match the header; export the file again.",
-            )
-        table.append([f or "nan" for f in fields])
-        numbers.append(index + 1)
-    if not table:
-        return np.zeros((0, n_columns))
-    try:
-        return np.array(table, dtype=float)
-    except ValueError:
-        for line_number, fields in zip(numbers, table, strict=True):
-            for column, text in enumerate(fields, start=1):
-                try:
-                    float(text)
-                except ValueError:
-                    raise InputFileError(
-                        f"line {line_number}, column {column}: {text!r} is not a number",
-                        path=path,
-                    ) from None
-        raise
 
 
 def _check_counts(path: Path, metadata: dict[str, str], n_rows: int, n_columns: int) -> None:

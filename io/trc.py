@@ -28,6 +28,7 @@ from musclemotion.core.capture import Capture
 from musclemotion.core.errors import InputFileError
 
 from .atomic import atomic_open
+from .text_table import numeric_rows, read_lines, split_fields
 
 TRC_LENGTH_UNITS = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
 _REQUIRED = ("DataRate", "NumFrames", "NumMarkers", "Units")
@@ -43,7 +44,8 @@ def read_trc(path: str | Path) -> Capture:
         not match the header (naming the line), values that are not numbers.
     """
     path = Path(path)
-    lines = _read_lines(path)
+    lines = read_lines(path, "not a TRC file (it is not text)",
+                       "Open a .trc file exported by the motion-capture software.")
     if len(lines) < 5 or not lines[0].startswith("PathFileType"):
         raise InputFileError(
             "not a TRC file: line 1 does not start with 'PathFileType'", path=path,
@@ -59,8 +61,10 @@ def read_trc(path: str | Path) -> Capture:
             f"line 3: unknown Units {units!r}", path=path, hint="Expected mm, cm or m.",
         )
     labels = _marker_labels(path, lines[3], n_markers)
-    rows, first_line = _data_rows(lines)
-    values = _parse_rows(path, rows, first_line, 2 + 3 * n_markers)
+    n_fields = 2 + 3 * n_markers
+    values = numeric_rows(path, _data_rows(lines), n_fields,
+                          f"where the header implies {n_fields} (Frame#, Time and 3 per marker)",
+                          "The file is ragged or truncated; export it again.")
     if values.shape[0] != n_frames:
         raise InputFileError(
             f"the header says NumFrames={n_frames} but the file has {values.shape[0]} "
@@ -86,26 +90,9 @@ def read_trc(path: str | Path) -> Capture:
     return dataclasses.replace(capture, axes=axes)
 
 
-def _read_lines(path: Path) -> list[str]:
-    if not path.is_file():
-        raise InputFileError("no such file", path=path, hint="Check the path.")
-    try:
-        text = path.read_text(encoding="utf-8", errors="strict")
-    except UnicodeDecodeError:
-        raise InputFileError(
-            "not a TRC file (it is not text)", path=path,
-            hint="Open a .trc file exported by the motion-capture software.",
-        ) from None
-    return text.splitlines()
-
-
-def _split(line: str) -> list[str]:
-    return [field.strip() for field in line.split("\t")] if "\t" in line else line.split()
-
-
 def _header_values(path: Path, keys_line: str, values_line: str) -> dict[str, str]:
-    keys = [k for k in _split(keys_line) if k]
-    values = _split(values_line)
+    keys = [k for k in split_fields(keys_line) if k]
+    values = split_fields(values_line)
     missing = [k for k in _REQUIRED if k not in keys]
     if missing:
         raise InputFileError(
@@ -132,12 +119,12 @@ def _positive_number(path: Path, header: dict, key: str, allow_zero: bool = Fals
 
 
 def _marker_labels(path: Path, line: str, n_markers: int) -> list[str]:
-    fields = line.split("\t") if "\t" in line else line.split()
-    if len(fields) < 2 or fields[0].strip() != "Frame#" or fields[1].strip().lower() != "time":
+    fields = split_fields(line)
+    if len(fields) < 2 or fields[0] != "Frame#" or fields[1].lower() != "time":
         raise InputFileError(
             "line 4 must start with 'Frame#' and 'Time'", path=path,
         )
-    labels = [f.strip() for f in fields[2:] if f.strip()]
+    labels = [f for f in fields[2:] if f]
     if len(labels) != n_markers:
         raise InputFileError(
             f"line 4 names {len(labels)} markers but the header says NumMarkers={n_markers}",
@@ -146,42 +133,9 @@ def _marker_labels(path: Path, line: str, n_markers: int) -> list[str]:
     return labels
 
 
-def _data_rows(lines: list[str]) -> tuple[list[tuple[int, str]], int]:
+def _data_rows(lines: list[str]) -> list[tuple[int, str]]:
     """Non-blank lines after the coordinate-names line, with their 1-based line numbers."""
-    rows = [(number + 1, line) for number, line in enumerate(lines[5:], start=5) if line.strip()]
-    return rows, rows[0][0] if rows else 6
-
-
-def _parse_rows(
-    path: Path, rows: list[tuple[int, str]], first_line: int, n_fields: int
-) -> np.ndarray:
-    table = []
-    for line_number, line in rows:
-        fields = line.rstrip("\r\n").split("\t") if "\t" in line else line.split()
-        while len(fields) > n_fields and fields[-1].strip() == "":
-            fields.pop()
-        if len(fields) != n_fields:
-            raise InputFileError(
-                f"line {line_number} has {len(fields)} values where the header implies "
-                f"{n_fields} (Frame#, Time and 3 per marker)", path=path,
-                hint="The file is ragged or truncated; export it again.",
-            )
-        table.append([f.strip() or "nan" for f in fields])
-    if not table:
-        return np.zeros((0, n_fields))
-    try:
-        return np.array(table, dtype=float)
-    except ValueError:
-        for line_number, fields in zip((r[0] for r in rows), table, strict=True):
-            for column, field in enumerate(fields, start=1):
-                try:
-                    float(field)
-                except ValueError:
-                    raise InputFileError(
-                        f"line {line_number}, column {column}: {field!r} is not a number",
-                        path=path,
-                    ) from None
-        raise
+    return [(number + 1, line) for number, line in enumerate(lines[5:], start=5) if line.strip()]
 
 
 def write_trc(path: str | Path, capture: Capture, units: str = "mm") -> None:

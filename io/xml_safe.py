@@ -154,8 +154,7 @@ def require_child(element: ET.Element, tag: str, *, path, where: str | None = No
     """The first direct child named ``tag``; raises :class:`InputFileError` if absent."""
     found = element.find(tag)
     if found is None:
-        raise InputFileError(f"required element <{tag}> is missing", path=path,
-                             item=where or describe(element))
+        raise _missing(element, tag, path, where)
     return found
 
 
@@ -167,16 +166,30 @@ def find_text(element: ET.Element, tag: str) -> str | None:
     return (found.text or "").strip()
 
 
+def _missing(element: ET.Element, tag: str, path, where: str | None) -> InputFileError:
+    return InputFileError(f"required element <{tag}> is missing", path=path,
+                          item=where or describe(element))
+
+
+def _invalid(message: str, element: ET.Element, tag: str, path,
+             where: str | None) -> InputFileError:
+    return InputFileError(message, path=path, item=_join(where or describe(element), tag))
+
+
+def _text_or_default(element: ET.Element, tag: str, default, path, where: str | None):
+    """The stripped text of child ``tag``; ``None`` where it is absent and ``default`` is
+    given, :class:`InputFileError` where it is absent and required."""
+    text = find_text(element, tag)
+    if text is None and default is _REQUIRED:
+        raise _missing(element, tag, path, where)
+    return text
+
+
 def get_text(element: ET.Element, tag: str, default=_REQUIRED, *, path,
              where: str | None = None) -> str:
     """Text of child ``tag``; ``default`` if absent (an error if no default)."""
-    text = find_text(element, tag)
-    if text is None:
-        if default is _REQUIRED:
-            raise InputFileError(f"required element <{tag}> is missing", path=path,
-                                 item=where or describe(element))
-        return default
-    return text
+    text = _text_or_default(element, tag, default, path, where)
+    return default if text is None else text
 
 
 def get_floats(element: ET.Element, tag: str, n: int | None = None, default=_REQUIRED, *,
@@ -186,37 +199,30 @@ def get_floats(element: ET.Element, tag: str, n: int | None = None, default=_REQ
     ``n`` is the required count (``None``: any). ``inf``, ``infinity`` and ``nan`` in any
     case are accepted, as OpenSim writes them.
     """
-    text = find_text(element, tag)
+    text = _text_or_default(element, tag, default, path, where)
     if text is None:
-        if default is _REQUIRED:
-            raise InputFileError(f"required element <{tag}> is missing", path=path,
-                                 item=where or describe(element))
         return None if default is None else np.asarray(default, dtype=float)
     try:
         values = np.array([float(v) for v in text.replace(",", " ").split()], dtype=float)
     except ValueError:
-        raise InputFileError(f"expected numbers, found {text[:60]!r}", path=path,
-                             item=_join(where or describe(element), tag)) from None
+        raise _invalid(f"expected numbers, found {text[:60]!r}", element, tag, path,
+                       where) from None
     if n is not None and values.size != n:
-        raise InputFileError(f"expected {n} numbers, found {values.size}", path=path,
-                             item=_join(where or describe(element), tag))
+        raise _invalid(f"expected {n} numbers, found {values.size}", element, tag, path, where)
     return values
 
 
 def get_float(element: ET.Element, tag: str, default=_REQUIRED, *, path,
               where: str | None = None) -> float:
     """One number from child ``tag``."""
-    text = find_text(element, tag)
+    text = _text_or_default(element, tag, default, path, where)
     if text is None:
-        if default is _REQUIRED:
-            raise InputFileError(f"required element <{tag}> is missing", path=path,
-                                 item=where or describe(element))
         return default
     try:
         return float(text)
     except ValueError:
-        raise InputFileError(f"expected a number, found {text[:60]!r}", path=path,
-                             item=_join(where or describe(element), tag)) from None
+        raise _invalid(f"expected a number, found {text[:60]!r}", element, tag, path,
+                       where) from None
 
 
 def get_int(element: ET.Element, tag: str, default=_REQUIRED, *, path,
@@ -226,24 +232,19 @@ def get_int(element: ET.Element, tag: str, default=_REQUIRED, *, path,
         return default
     value = get_float(element, tag, path=path, where=where)
     if not np.isfinite(value) or value != int(value):
-        raise InputFileError(f"expected an integer, found {value}", path=path,
-                             item=_join(where or describe(element), tag))
+        raise _invalid(f"expected an integer, found {value}", element, tag, path, where)
     return int(value)
 
 
 def get_bool(element: ET.Element, tag: str, default=_REQUIRED, *, path,
              where: str | None = None) -> bool:
     """``true``/``false`` (any case; also 1/0) from child ``tag``."""
-    text = find_text(element, tag)
+    text = _text_or_default(element, tag, default, path, where)
     if text is None:
-        if default is _REQUIRED:
-            raise InputFileError(f"required element <{tag}> is missing", path=path,
-                                 item=where or describe(element))
         return default
     low = text.lower()
     if low in ("true", "1", "yes"):
         return True
     if low in ("false", "0", "no"):
         return False
-    raise InputFileError(f"expected true or false, found {text[:60]!r}", path=path,
-                         item=_join(where or describe(element), tag))
+    raise _invalid(f"expected true or false, found {text[:60]!r}", element, tag, path, where)

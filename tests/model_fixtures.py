@@ -1,11 +1,14 @@
 """Pieces of the small models the tests build: axes, transforms, a free joint, and a
-two-legged tree of closed-form world transforms (for the USD tests).
+two-legged tree of closed-form world transforms (for the USD tests); and OpenSim's
+walking example read from a reference trial folder.
 
 Imported by test modules as ``model_fixtures`` (conftest.py puts this folder on
 ``sys.path``; pytest's importlib mode does not).
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -81,3 +84,27 @@ def walking_world(n_frames: int, rate: float, phase: float = 0.0) -> np.ndarray:
                       np.broadcast_to(LEG_OFFSETS[body], (n_frames, 3)))
         world[:, body] = world[:, LEG_PARENTS[body]] @ local
     return world
+
+
+# ------------------------------------------------------------- OpenSim's walking example
+def walking_coordinates(folder: Path):
+    """The subject model of a reference trial folder (``gait2392_walk``...) and OpenSim
+    4.6's IK result on it (:class:`~musclemotion.io.coordinates.CoordinatesFile`: times
+    (F,) s, q (F, n) rad / m)."""
+    from musclemotion.io.coordinates import read_coordinates
+    from musclemotion.io.osim_model import read_osim
+
+    model = read_osim(folder / "subject01_simbody.osim")
+    return model, read_coordinates(model, folder / "opensim_4.6" / "ik.mot")
+
+
+def walking_trial(folder: Path):
+    """The model, the IK coordinates filtered and differentiated as OpenSim's setups do
+    (6 Hz, 0 to 2.5 s; :func:`~musclemotion.core.kinematic_derivatives.coordinate_kinematics`)
+    and the ground reactions (ExternalLoad tuple) of a reference trial folder."""
+    from musclemotion.core.kinematic_derivatives import coordinate_kinematics
+    from musclemotion.io.external_loads import read_external_loads
+
+    model, ik = walking_coordinates(folder)
+    kin = coordinate_kinematics(ik.times, ik.q, 6.0, (0.0, 2.5))
+    return model, kin, read_external_loads(folder / "subject01_walk1_grf.xml")

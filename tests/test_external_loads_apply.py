@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from model_fixtures import walking_trial
 
 from musclemotion.core.capture import ExternalLoad, ForcePlate
 from musclemotion.core.dynamics import newton_euler
@@ -149,19 +150,7 @@ def test_loads_on_one_body_add_up():
 # --------------------------------------------------------------------------- reference trial
 @pytest.fixture(scope="module")
 def walk(reference):
-    read_osim = pytest.importorskip("musclemotion.io.osim_model").read_osim
-    storage = pytest.importorskip("musclemotion.io.storage")
-    loads_io = pytest.importorskip("musclemotion.io.external_loads")
-    from musclemotion.core.kinematic_derivatives import coordinate_kinematics
-
-    folder = reference / "gait2392_walk"
-    model = read_osim(folder / "subject01_simbody.osim")
-    rotational = {c.name for c in model.coordinates if c.kind == "rotational"}
-    ik = storage.read_storage(folder / "opensim_4.6" / "ik.mot", angular=rotational)
-    q = np.column_stack([ik.column(n) for n in model.coordinate_names])
-    kin = coordinate_kinematics(ik.time, q, 6.0, (0.0, 2.5))
-    loads = loads_io.read_external_loads(folder / "subject01_walk1_grf.xml")
-    return model, kin, loads
+    return walking_trial(reference / "gait2392_walk")
 
 
 def _plates_from_loads(loads, shift=None):

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from model_fixtures import walking_coordinates, walking_trial
 
 from musclemotion.core import functions as fn
 from musclemotion.core.dynamics import newton_euler
@@ -254,13 +255,8 @@ def test_default_feet_on_gait_model(reference):
 @pytest.mark.reference
 def test_static_zmp_on_gait_model_is_com_projection(reference):
     """Same identity on the real model at OpenSim's IK poses (1e-12 m)."""
-    read_osim = pytest.importorskip("musclemotion.io.osim_model").read_osim
-    storage = pytest.importorskip("musclemotion.io.storage")
-    folder = reference / "gait2392_walk"
-    model = read_osim(folder / "subject01_simbody.osim")
-    rotational = {c.name for c in model.coordinates if c.kind == "rotational"}
-    ik = storage.read_storage(folder / "opensim_4.6" / "ik.mot", angular=rotational)
-    q = np.column_stack([ik.column(n) for n in model.coordinate_names])[::10]
+    model, ik = walking_coordinates(reference / "gait2392_walk")
+    q = ik.q[::10]
     zero = np.zeros_like(q)
     zmp = zero_moment_point(model, q, zero, zero)
     com = center_of_mass(model, q)
@@ -274,25 +270,15 @@ def test_support_polygon_holds_the_measured_cop_on_the_walking_trial(reference):
     every frame; the sole points' lowest heights are within 1.5 cm of the plates'
     surface (y = -0.0075 m); the ZMP of the motion is inside in at least half of the
     frames (measured: 60%, and 0.5 cm outside on average)."""
-    read_osim = pytest.importorskip("musclemotion.io.osim_model").read_osim
-    storage = pytest.importorskip("musclemotion.io.storage")
-    loads_io = pytest.importorskip("musclemotion.io.external_loads")
     from musclemotion.core.external_loads import body_wrenches
-    from musclemotion.core.kinematic_derivatives import coordinate_kinematics
     from musclemotion.core.zmp import contact_point_positions
 
-    folder = reference / "gait2392_walk"
-    model = read_osim(folder / "subject01_simbody.osim")
-    rotational = {c.name for c in model.coordinates if c.kind == "rotational"}
-    ik = storage.read_storage(folder / "opensim_4.6" / "ik.mot", angular=rotational)
-    q = np.column_stack([ik.column(n) for n in model.coordinate_names])
-    kin = coordinate_kinematics(ik.time, q, 6.0, (0.0, 2.5))
+    model, kin, loads = walking_trial(reference / "gait2392_walk")
     up = up_vector(model)
     pos, _ = contact_point_positions(model, kin.q, default_feet(model))
     heights = pos @ up
     assert np.all(np.abs(heights.min(axis=0) + 0.0075) < 0.015)
     contact = foot_contact(heights)
-    loads = loads_io.read_external_loads(folder / "subject01_walk1_grf.xml")
     applied = body_wrenches(model, kin.q, kin.times, loads)
     floor = heights.min()
     cop = net_center_of_pressure(applied.per_load, up, floor)

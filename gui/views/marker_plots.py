@@ -15,12 +15,8 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6.QtCore import Qt
 from PySide6.QtWidgets import (
-    QCheckBox,
     QGraphicsItem,
     QHBoxLayout,
-    QLineEdit,
-    QListWidget,
-    QListWidgetItem,
     QSpinBox,
     QSplitter,
     QVBoxLayout,
@@ -32,6 +28,8 @@ from musclemotion.core.preprocess import DEFAULT_MAX_GAP, fill_gaps
 
 from ..session import Session
 from . import style
+from .form_widgets import check_box
+from .name_chooser import NameChooser
 
 
 def axis_roles(capture: Capture) -> tuple[str, str, str]:
@@ -59,30 +57,24 @@ def missing_fraction(capture: Capture) -> np.ndarray:
     return (~np.isfinite(capture.markers).all(axis=2)).mean(axis=0)
 
 
-class MarkerChooser(QWidget):
-    """A filter field and a checkable list of marker names, showing each one's gaps."""
+class MarkerChooser(NameChooser):
+    """A filter field and a checkable list of marker names, showing each one's gaps; the
+    choice is the session's :attr:`~..session.Session.selected_markers`."""
 
     def __init__(self, session: Session, parent: QWidget | None = None) -> None:
-        super().__init__(parent)
-        self.session = session
-        layout = QVBoxLayout(self)
-        layout.setContentsMargins(0, 0, 0, 0)
-        layout.setSpacing(4)
-        self.filter = QLineEdit()
-        self.filter.setObjectName("marker_filter")
-        self.filter.setPlaceholderText("Filter markers...")
-        self.filter.setClearButtonEnabled(True)
-        self.filter.textChanged.connect(self._on_filter_changed)
-        layout.addWidget(self.filter)
-        self.list = QListWidget()
-        self.list.setObjectName("marker_list")
-        self.list.setToolTip("Tick markers to plot them")
-        self.list.itemChanged.connect(self._on_item_changed)
-        layout.addWidget(self.list, 1)
+        super().__init__(session, "marker", "markers", parent)
         session.capture_changed.connect(self._on_capture_changed)
-        session.selected_markers_changed.connect(self._on_selected_markers_changed)
         self._on_capture_changed(session.capture)
-        self._on_selected_markers_changed(session.selected_markers)
+        self._tick(session.selected_markers)
+
+    def _follow_session(self) -> None:
+        self.session.selected_markers_changed.connect(self._tick)
+
+    def _chosen(self) -> tuple:
+        return self.session.selected_markers
+
+    def _choose(self, names: list) -> None:
+        self.session.set_selected_markers(names)
 
     def _on_capture_changed(self, capture: Capture | None) -> None:
         self.list.blockSignals(True)
@@ -91,42 +83,12 @@ class MarkerChooser(QWidget):
             for label, missing in zip(capture.marker_labels, missing_fraction(capture),
                                       strict=True):
                 text = label if missing == 0 else f"{label}   ({100 * missing:.0f}% missing)"
-                item = QListWidgetItem(text)
-                item.setData(Qt.ItemDataRole.UserRole, label)
-                item.setFlags(item.flags() | Qt.ItemFlag.ItemIsUserCheckable)
-                item.setCheckState(Qt.CheckState.Unchecked)
+                item = self._add_item(label, text, False)
                 item.setToolTip(f"{label}: not seen in {100 * missing:.1f}% of frames")
                 if missing == 1:
                     item.setForeground(Qt.GlobalColor.gray)
-                self.list.addItem(item)
         self.list.blockSignals(False)
         self._on_filter_changed(self.filter.text())
-
-    def _on_selected_markers_changed(self, labels: tuple) -> None:
-        chosen = set(labels)
-        self.list.blockSignals(True)
-        for row in range(self.list.count()):
-            item = self.list.item(row)
-            state = (Qt.CheckState.Checked if item.data(Qt.ItemDataRole.UserRole) in chosen
-                     else Qt.CheckState.Unchecked)
-            item.setCheckState(state)
-        self.list.blockSignals(False)
-
-    def _on_item_changed(self, item: QListWidgetItem) -> None:
-        label = item.data(Qt.ItemDataRole.UserRole)
-        current = list(self.session.selected_markers)
-        if item.checkState() == Qt.CheckState.Checked and label not in current:
-            current.append(label)
-        elif item.checkState() != Qt.CheckState.Checked and label in current:
-            current.remove(label)
-        self.session.set_selected_markers(current)
-
-    def _on_filter_changed(self, text: str) -> None:
-        needle = text.strip().lower()
-        for row in range(self.list.count()):
-            item = self.list.item(row)
-            label = str(item.data(Qt.ItemDataRole.UserRole)).lower()
-            item.setHidden(bool(needle) and needle not in label)
 
 
 class MarkerPlots(QWidget):
@@ -147,10 +109,9 @@ class MarkerPlots(QWidget):
         column.addWidget(self.chooser, 1)
         fill_row = QHBoxLayout()
         fill_row.setSpacing(4)
-        self.fill_box = QCheckBox("Show gap filling up to")
-        self.fill_box.setObjectName("fill_box")
-        self.fill_box.setToolTip("Dashed: the cubic spline that fills gaps up to this many "
-                                 "frames long (longer gaps and gaps at the ends stay empty)")
+        self.fill_box = check_box("fill_box", "Show gap filling up to",
+                                  "Dashed: the cubic spline that fills gaps up to this many "
+                                  "frames long (longer gaps and gaps at the ends stay empty)")
         self.fill_frames = QSpinBox()
         self.fill_frames.setObjectName("fill_frames")
         self.fill_frames.setRange(1, 500)

@@ -44,20 +44,34 @@ class NameChooser(QWidget):
         self.list.setToolTip(f"Tick {what} to plot them")
         self.list.itemChanged.connect(self._on_item_changed)
         layout.addWidget(self.list, 1)
-        session.selection_changed.connect(self._on_selection_changed)
+        self._follow_session()
+
+    # The session's record of the choice; a subclass keeping it elsewhere overrides these.
+    def _follow_session(self) -> None:
+        self.session.selection_changed.connect(self._on_selection_changed)
+
+    def _chosen(self) -> tuple:
+        return self.session.selection(self.kind) or ()
+
+    def _choose(self, names: list) -> None:
+        self.session.set_selection(self.kind, names)
+
+    def _add_item(self, name: str, text: str, checked: bool) -> QListWidgetItem:
+        """A checkable row showing ``text`` for ``name``, added to the list."""
+        item = QListWidgetItem(text)
+        item.setData(Qt.ItemDataRole.UserRole, name)
+        item.setFlags(item.flags() | Qt.ItemFlag.ItemIsUserCheckable)
+        item.setCheckState(Qt.CheckState.Checked if checked else Qt.CheckState.Unchecked)
+        self.list.addItem(item)
+        return item
 
     def set_names(self, names, labels=None) -> None:
         """Offer ``names`` (shown as ``labels`` where given), ticked as the session says."""
-        chosen = set(self.session.selection(self.kind) or ())
+        chosen = set(self._chosen())
         self.list.blockSignals(True)
         self.list.clear()
         for index, name in enumerate(names):
-            item = QListWidgetItem(labels[index] if labels is not None else name)
-            item.setData(Qt.ItemDataRole.UserRole, name)
-            item.setFlags(item.flags() | Qt.ItemFlag.ItemIsUserCheckable)
-            item.setCheckState(Qt.CheckState.Checked if name in chosen
-                               else Qt.CheckState.Unchecked)
-            self.list.addItem(item)
+            self._add_item(name, labels[index] if labels is not None else name, name in chosen)
         self.list.blockSignals(False)
         self._on_filter_changed(self.filter.text())
         self.scroll_to_chosen()
@@ -95,8 +109,11 @@ class NameChooser(QWidget):
                 for r in range(self.list.count()) if not self.list.item(r).isHidden()]
 
     def _on_selection_changed(self, kind: str, names: tuple) -> None:
-        if kind != self.kind:
-            return
+        if kind == self.kind:
+            self._tick(names)
+
+    def _tick(self, names) -> None:
+        """Tick ``names`` and untick the others, without reporting it as a choice."""
         chosen = set(names)
         self.list.blockSignals(True)
         for row in range(self.list.count()):
@@ -108,12 +125,12 @@ class NameChooser(QWidget):
 
     def _on_item_changed(self, item: QListWidgetItem) -> None:
         name = item.data(Qt.ItemDataRole.UserRole)
-        current = list(self.session.selection(self.kind) or ())
+        current = list(self._chosen())
         if item.checkState() == Qt.CheckState.Checked and name not in current:
             current.append(name)
         elif item.checkState() != Qt.CheckState.Checked and name in current:
             current.remove(name)
-        self.session.set_selection(self.kind, current)
+        self._choose(current)
 
     def _on_filter_changed(self, text: str) -> None:
         needle = text.strip().lower()

@@ -14,7 +14,6 @@ from pathlib import Path
 
 from PySide6.QtCore import Qt, Signal
 from PySide6.QtWidgets import (
-    QCheckBox,
     QComboBox,
     QDoubleSpinBox,
     QFileDialog,
@@ -33,6 +32,7 @@ from ..inputs import BUILTIN_MODELS, CRITERIA, SessionInputs
 from ..model_cache import ModelCache
 from ..session import Session
 from . import style
+from .form_widgets import check_box
 
 MODEL_FILTER = "Models (*.osim *.json);;OpenSim models (*.osim);;All files (*)"
 XML_FILTER = "OpenSim setup files (*.xml);;All files (*)"
@@ -201,15 +201,13 @@ class SessionPanel(QWidget):
         self.lowpass_box.setToolTip("Low-pass cut-off of the joint angles before "
                                     "differentiation (OpenSim's setups use 6 Hz)")
         form.addRow("Low-pass:", self.lowpass_box)
-        self.hold_box = QCheckBox("Hold unmarked joints still")
-        self.hold_box.setObjectName("hold_box")
-        self.hold_box.setToolTip("Coordinates that no marker of the capture can determine "
-                                 "(such as the toes of a Plug-in Gait capture) are held at "
-                                 "their default values instead of stopping the analysis")
+        self.hold_box = check_box("hold_box", "Hold unmarked joints still",
+                                  "Coordinates that no marker of the capture can determine "
+                                  "(such as the toes of a Plug-in Gait capture) are held at "
+                                  "their default values instead of stopping the analysis")
         form.addRow("", self.hold_box)
-        self.muscles_box = QCheckBox("Muscle forces")
-        self.muscles_box.setToolTip("Muscle forces and activations by static optimisation")
-        self.muscles_box.setObjectName("muscles_box")
+        self.muscles_box = check_box("muscles_box", "Muscle forces",
+                                     "Muscle forces and activations by static optimisation")
         form.addRow("", self.muscles_box)
         self.criterion_box = QComboBox()
         self.criterion_box.setObjectName("criterion_box")

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from PySide6.QtCore import Qt, Signal
 from PySide6.QtWidgets import (
-    QCheckBox,
     QComboBox,
     QDoubleSpinBox,
     QFormLayout,
@@ -29,6 +28,7 @@ from PySide6.QtWidgets import (
 from ..session import Session
 from ..synthesis_task import CRITERIA, EVENT_SOURCES, SynthesisOptions, available
 from . import style
+from .form_widgets import check_box
 
 
 class SynthesisPanel(QWidget):
@@ -79,11 +79,10 @@ class SynthesisPanel(QWidget):
         self.iterations_box = self._int_box("iterations_box", 1, 1000, 60,
                                             "BFGS iterations of the criterion stage")
         form.addRow("Iterations:", self.iterations_box)
-        self.stabilise_box = QCheckBox("Stabilise")
-        self.stabilise_box.setObjectName("stabilise_box")
-        self.stabilise_box.setToolTip("Move the boundary postures' and then the motion's ZMP "
-                                      "into the support area (the paper's sections 4.2, 4.3)")
-        self.stabilise_box.setChecked(True)
+        self.stabilise_box = check_box("stabilise_box", "Stabilise",
+                                       "Move the boundary postures' and then the motion's ZMP "
+                                       "into the support area (the paper's sections 4.2, 4.3)",
+                                       checked=True)
         form.addRow("", self.stabilise_box)
         self.initial_box = QComboBox()
         self.initial_box.setObjectName("initial_box")
@@ -91,11 +90,10 @@ class SynthesisPanel(QWidget):
         self.initial_box.addItem("quintic polynomials", "quintic")
         self.initial_box.addItem("the captured motion", "motion")
         form.addRow("Start from:", self.initial_box)
-        self.rest_box = QCheckBox("Postures at rest")
-        self.rest_box.setObjectName("rest_box")
-        self.rest_box.setToolTip("Zero accelerations at the two frames (default: the "
-                                 "optimiser chooses them, starting from the capture's; "
-                                 "positions and velocities are always met)")
+        self.rest_box = check_box("rest_box", "Postures at rest",
+                                  "Zero accelerations at the two frames (default: the "
+                                  "optimiser chooses them, starting from the capture's; "
+                                  "positions and velocities are always met)")
         form.addRow("", self.rest_box)
         self.events_box = QComboBox()
         self.events_box.setObjectName("events_box")
