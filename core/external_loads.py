@@ -393,16 +393,25 @@ def share_ground_reaction(
     contact: np.ndarray | None = None,
     floor: float | None = None,
     tolerance: float = 0.03,
+    about: str = "zmp",
 ) -> SharedGroundReaction:
     """The paper's distribution of the ground reaction between the feet (section 3.5).
 
     The whole external wrench the motion needs (the Newton-Euler root wrench of gravity
     and inertia) goes to the feet in contact, foot ``i`` receiving the fraction
     ``w_i = (1 / d_i) / sum_j (1 / d_j)`` where ``d_i`` is the horizontal distance from
-    the centre of mass's projection to the centroid of that foot's points in contact
-    (for two feet, ``w_r = d_l / (d_r + d_l)``). Force and moment are shared alike, so
-    each foot's share is ``w_i`` times the total wrench: the force ``w_i f`` acting at
-    the ZMP plus ``w_i`` of its free moment. A foot at the projection itself takes all.
+    "the position where the body's center of gravity is projected to the ground" to the
+    centroid of that foot's points in contact (for two feet, ``w_r = d_l / (d_r + d_l)``).
+    That position is taken (``about="zmp"``, the default) as the centre of mass projected
+    along the reaction it needs -- the ZMP, the point where the reaction's line of action
+    meets the floor -- which for a body at rest is its vertical projection
+    (``about="com"``) and, moving, is where the load is: a foot about to leave the
+    ground while the ZMP has moved onto the other foot gets nearly nothing, so the load
+    does not jump when it leaves (measured on the captured walk of ``gait2354_walk``:
+    the trailing foot's share 0.1 s before it leaves, 41 % about the centre of mass, 14 %
+    about the ZMP). Force and moment are shared alike, so each foot's share is ``w_i``
+    times the total wrench: the force ``w_i f`` acting at the ZMP plus ``w_i`` of its free
+    moment. A foot at the projection itself takes all.
 
     Parameters
     ----------
@@ -413,6 +422,8 @@ def share_ground_reaction(
     contact : ndarray of bool, shape (F, n_feet), optional
         Which feet are on the ground; by default a foot is when any of its points is
         (:func:`.zmp.foot_contact` with ``floor`` and ``tolerance``).
+    about : {"zmp", "com"}
+        The point the distances are measured from (see above).
 
     Returns
     -------
@@ -430,21 +441,27 @@ def share_ground_reaction(
         contact = np.stack([point_contact[:, owner == k].any(axis=1)
                             for k in range(len(feet))], axis=1)
     contact = np.asarray(contact, dtype=bool).reshape(F, len(feet))
-    com = center_of_mass(model, q)
+    need = newton_euler(model, q, qd, qdd).root_wrench
+    centre = center_of_mass(model, q)
+    if about == "zmp":
+        height = float((pos @ up).min()) if floor is None else float(floor)
+        zmp = center_of_pressure(need, up, height)[0]
+        centre = np.where(np.isfinite(zmp), zmp, centre)
+    elif about != "com":
+        raise ValueError(f"about must be 'zmp' or 'com', not {about!r}")
     dist = np.zeros((F, len(feet)))
     for k in range(len(feet)):
         pts = pos[:, owner == k]
         use = point_contact[:, owner == k]
         use = np.where(use.any(axis=1, keepdims=True), use, True)
         centroid = (pts * use[..., None]).sum(axis=1) / use.sum(axis=1, keepdims=True)
-        rel = centroid - com
+        rel = centroid - centre
         rel -= (rel @ up)[:, None] * up
         dist[:, k] = np.linalg.norm(rel, axis=1)
     inv = np.where(contact, 1.0 / np.maximum(dist, 1e-9), 0.0)
     total_inv = inv.sum(axis=1, keepdims=True)
     weights = np.where(total_inv > 0, inv / np.where(total_inv > 0, total_inv, 1.0), 0.0)
 
-    need = newton_euler(model, q, qd, qdd).root_wrench
     foot_wrench = weights[..., None] * need[:, None, :]
     wrench = np.zeros((F, len(model.bodies), 6))
     for k, foot in enumerate(feet):

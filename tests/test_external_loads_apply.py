@@ -20,7 +20,12 @@ from musclemotion.core.external_loads import (
 )
 from musclemotion.core.kinematics import body_transforms, center_of_mass, transform
 from musclemotion.core.model import Body, BodyModel, Coordinate, Joint, TransformAxis
-from musclemotion.core.zmp import contact_point_positions, default_feet, up_vector
+from musclemotion.core.zmp import (
+    center_of_pressure,
+    contact_point_positions,
+    default_feet,
+    up_vector,
+)
 
 X, Y, Z = np.eye(3)
 
@@ -221,8 +226,9 @@ def test_contact_far_from_any_foot_is_left_unassigned(walk):
 @pytest.mark.reference
 def test_double_support_sharing_follows_the_papers_rule(walk):
     """Section 3.5: the needed wrench is shared in inverse proportion to each foot's
-    distance from the COM projection. Checked: shares sum to the needed wrench (1e-9
-    relative), two-foot weights are d_l / (d_r + d_l), pelvis residual vanishes in
+    distance from the centre of gravity's projection: along the reaction (the ZMP, by
+    default) or vertically (``about="com"``). Checked: shares sum to the needed wrench
+    (1e-9 relative), two-foot weights are d_l / (d_r + d_l), pelvis residual vanishes in
     contact (1e-6 of body weight), single support takes all."""
     model, kin, _ = walk
     q, qd, qdd = kin.q, kin.qd, kin.qdd
@@ -236,15 +242,19 @@ def test_double_support_sharing_follows_the_papers_rule(walk):
     up = up_vector(model)
     com = center_of_mass(model, q)
     floor = (pos @ up).min()  # foot_contact's default: the lowest point of the capture
-    d = []
-    for k in range(2):  # distance from the COM projection to the centroid of low points
-        pts = pos[:, owner == k]
-        low = pts @ up < floor + 0.03
-        use = np.where(low.any(axis=1, keepdims=True), low, True)
-        c = (pts * use[..., None]).sum(1) / use.sum(1, keepdims=True)
-        rel = c - com
-        d.append(np.linalg.norm(rel - (rel @ up)[:, None] * up, axis=1))
-    assert np.allclose(shared.weights[:, 0], d[1] / (d[0] + d[1]), atol=1e-12)
+    zmp, _ = center_of_pressure(need, up, floor)
+    about_com = share_ground_reaction(model, q, qd, qdd, contact=both, about="com")
+    for centre, result in ((zmp, shared), (com, about_com)):
+        d = []
+        for k in range(2):  # distance from the projection to the centroid of low points
+            pts = pos[:, owner == k]
+            low = pts @ up < floor + 0.03
+            use = np.where(low.any(axis=1, keepdims=True), low, True)
+            c = (pts * use[..., None]).sum(1) / use.sum(1, keepdims=True)
+            rel = c - centre
+            d.append(np.linalg.norm(rel - (rel @ up)[:, None] * up, axis=1))
+        assert np.allclose(result.weights[:, 0], d[1] / (d[0] + d[1]), atol=1e-12)
+    assert not np.allclose(shared.weights, about_com.weights, atol=0.05)
     weight = model.mass * 9.80665
     pelvis = [model.coordinate_index(c) for c in ("pelvis_tx", "pelvis_ty", "pelvis_tz")]
     assert np.abs(shared.tau[:, pelvis]).max() < 1e-6 * weight

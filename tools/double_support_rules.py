@@ -1,25 +1,28 @@
-"""Price motions under three rules for sharing the ground reaction in double support.
+"""Price motions under five rules for sharing the ground reaction in double support.
 
-The synthesis shares the reaction a motion needs between the feet by the paper's rule
-(section 3.5): each foot gets the fraction ``w_k`` (inverse distances from the centre of
-mass's projection) of the whole wrench, so each foot's share acts at the ZMP, between the
-feet. This prints the muscle-action integrand of two motions under that rule and under
-two closed-chain alternatives, with the muscles the criterion charges most:
+Prints the muscle-action criterion ``J`` of two motions, with the muscles it charges
+most, under each rule:
 
-- ``paper``: ``w_k`` of the whole wrench (what :mod:`musclemotion.core.synthesis.criteria`
-  uses);
+- ``paper``: each foot gets the fraction ``w_k`` of the whole wrench (inverse distances
+  from the centre of mass's vertical projection), so each foot's share acts at the ZMP,
+  between the feet -- the paper's section 3.5 read literally, the synthesis' rule until
+  2026-12-23;
 - ``lever``: ``w_k`` of the force at foot k's contact centroid, the moment those forces
   leave unbalanced shared by ``w_k``;
 - ``a-frame``: ``w_k`` of the vertical force at foot k's centroid, pointing at the point of
   the reaction's line of action at the centre of mass's height (each leg pushes along
-  itself); what does not add up shared by ``w_k``.
+  itself); what does not add up shared by ``w_k``;
+- ``muscles``: the ``paper`` split plus the internal wrench between the feet that the
+  muscle-force problem chooses
+  (:meth:`musclemotion.core.synthesis.criteria.SampleModel.internal_wrench_columns`);
+- ``muscles-zmp``: the same with the distances measured from the ZMP, the centre of
+  gravity projected along the reaction (what the synthesis uses).
 
 The motions: the captured half cycle of ``gait2354_walk`` carried onto the adult body (as
 ``examples/gait.py``), and the squat of ``examples/squat.py`` synthesised under minimum
-muscle action with small settings (``paper`` rule). A rule that prices the captured walk's
-double support low prices the wide squat high, and the other way round: the split of the
-reaction between two feet is a closed chain's indeterminacy, which a fixed rule settles
-for some motions and not others.
+muscle action with small settings (with the synthesis' own rule). Each fixed rule prices
+one of them high: the split of the reaction between two feet is a closed chain's
+indeterminacy, which the muscles, not a fixed rule, settle.
 
 Usage::
 
@@ -36,7 +39,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / "examples"))
 
-RULES = ("paper", "lever", "a-frame")
+RULES = ("paper", "lever", "a-frame", "muscles", "muscles-zmp")
 
 
 def shares(rule: str, need, weights, centroids, com, up, floor) -> np.ndarray:
@@ -65,7 +68,8 @@ def price(model, feet, floor, times, q, qd, qdd, contact) -> dict:
     """The muscle-action integrand per sample under each rule, and the top muscles."""
     from musclemotion.core.synthesis.criteria import SampleModel
 
-    sm = SampleModel(model, feet, floor, "muscle-action", q_reference=q[0])
+    sm = SampleModel(model, feet, floor, "muscle-action", q_reference=q[0],
+                     internal_wrench=False, zmp_sharing=False)
     out = sm.evaluate(q, qd, qdd, contact, muscles=False)
     bodies, _, owner, _, _ = sm._points()
     use = sm.centroid_weights(out.sole @ sm.up)
@@ -81,6 +85,17 @@ def price(model, feet, floor, times, q, qd, qdd, contact) -> dict:
     names = [m.name for m in model.muscles]
     result = {}
     for rule in RULES:
+        if rule.startswith("muscles"):
+            zmp = rule == "muscles-zmp"
+            free = SampleModel(model, feet, floor, "muscle-action", q_reference=q[0],
+                               zmp_sharing=zmp)
+            o = free.evaluate(q, qd, qdd, contact, muscles=True)
+            L, mus = free.integrand(o), o.muscles
+            total = (mus.activation ** 2).sum(axis=0)
+            result[rule] = {"J": float(np.sum(w * L)), "L": L,
+                            "top": [(names[i], float(total[i]))
+                                    for i in np.argsort(-total)[:3]]}
+            continue
         new = shares(rule, need, out.extra["weights"], centroids, out.extra["com"], sm.up,
                      floor)
         tau = out.tau.copy()

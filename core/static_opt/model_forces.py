@@ -13,7 +13,7 @@ from ..errors import ModelError
 from ..model import BodyModel
 from ..muscle_geometry import MuscleGeometry, muscle_geometry, path_table
 from ..progress import CancelToken, ProgressCallback, no_progress
-from .actuators import actuator_columns
+from .actuators import ActuatorColumns, actuator_columns
 from .criteria import BLOCK_FRAMES, activation_criterion, blocks, pcsa_criterion
 from .result import MuscleForceResult, concat_results
 
@@ -23,7 +23,9 @@ __all__ = ["muscle_forces", "passive_joint_moment"]
 def muscle_forces(model: BodyModel, q, qd, tau, *, criterion: str = "pcsa",
                   exponent: float = 2.0, actuators=(), opensim_compatible: bool = True,
                   geometry: MuscleGeometry | None = None, times=None,
-                  passive_joint_moments: bool = True, block_frames: int = BLOCK_FRAMES,
+                  passive_joint_moments: bool = True,
+                  extra_actuators: ActuatorColumns | None = None,
+                  block_frames: int = BLOCK_FRAMES,
                   progress: ProgressCallback = no_progress,
                   cancel: CancelToken | None = None) -> MuscleForceResult:
     """Muscle forces of ``model`` over a motion: geometry, mechanics and optimisation.
@@ -54,6 +56,10 @@ def muscle_forces(model: BodyModel, q, qd, tau, *, criterion: str = "pcsa",
         For the report.
     passive_joint_moments : bool
         Take the model's passive joint moments off ``tau`` first.
+    extra_actuators : ActuatorColumns, optional
+        Generalised-force columns over all F frames that join the actuators (the
+        synthesis' internal wrench between two feet down), their ``|control|^n`` in the
+        objective.
     block_frames : int
     progress, cancel : see :mod:`.progress`
 
@@ -89,6 +95,8 @@ def muscle_forces(model: BodyModel, q, qd, tau, *, criterion: str = "pcsa",
         speed = geo.lengthening_speed if geo.lengthening_speed is not None else \
             np.zeros_like(geo.length)
         acts = actuator_columns(model, q[sl], actuators) if actuators else None
+        if extra_actuators is not None:
+            acts = _merged(acts, extra_actuators, sl)
 
         def report(done, total, stage, start=sl.start):
             progress(start + done, F, stage)
@@ -128,3 +136,15 @@ def _independent(model: BodyModel | None, n: int) -> np.ndarray:
         return np.ones(n, bool)
     dep = {c.dependent for c in model.couplers}
     return np.array([not (c.locked or i in dep) for i, c in enumerate(model.coordinates)])
+
+
+def _merged(acts: ActuatorColumns | None, extra: ActuatorColumns, sl: slice) -> ActuatorColumns:
+    """``acts`` (frames ``sl``) followed by the frames ``sl`` of ``extra``."""
+    part = dataclasses.replace(extra, forces=extra.forces[sl])
+    if acts is None:
+        return part
+    return ActuatorColumns(acts.names + part.names, acts.kinds + part.kinds,
+                           np.concatenate([acts.forces, part.forces], axis=1),
+                           np.concatenate([acts.optimal_force, part.optimal_force]),
+                           np.concatenate([acts.min_control, part.min_control]),
+                           np.concatenate([acts.max_control, part.max_control]))

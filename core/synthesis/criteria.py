@@ -4,12 +4,16 @@ At every time sample the motion's state gives (:class:`SampleModel`):
 
 - joint torques by Newton-Euler inverse dynamics with the ground reaction the motion needs
   given to the feet on the ground -- all of it to the support foot, shared between the feet
-  in double support in inverse proportion to their distances from the centre of mass's
-  projection (the paper's section 3.5, the rule of
+  in double support in inverse proportion to their distances from the centre of gravity's
+  projection along that reaction, the ZMP (the paper's section 3.5, the rule of
   :func:`~musclemotion.core.external_loads.share_ground_reaction`, computed here from one
   Newton-Euler pass: its root wrench is the reaction needed, its body poses give the
   centre of mass and the soles, and the shares act through the load bodies' Jacobians,
-  ``tau = tau_free - sum_k J_k' w_k``; the same numbers, tested);
+  ``tau = tau_free - sum_k J_k' w_k``; the same numbers, tested); on top of that split the
+  muscle-force problem chooses the feet's internal wrench
+  (:meth:`SampleModel.internal_wrench_columns`): the split of a closed chain's load is
+  the muscles' to choose, not a fixed rule's (``tools/double_support_rules.py`` prices
+  the alternatives);
 - the ZMP (the centre of pressure of that ground reaction) and the support polygon of the
   sole points on the floor;
 - muscle forces and activations (the paper's section 3.6): passive forces first
@@ -55,7 +59,8 @@ below, added to it, have the same meaning whatever the criterion:
 - the floor: ``1e4 / m^2`` times the squared depth of every sole point below the floor
   (but those of a foot down on its contact body, which is where it is prescribed to be);
 - joint ranges: ``100 / rad^2`` (``1e4 / m^2``) times the squared excursion beyond the
-  model's range, for every joint coordinate;
+  model's range, narrowed to the normal ranges of motion of hips, ankles and back
+  (:mod:`.ranges`), for every joint coordinate;
 - closed-chain misses: ``1e9 / m^2`` times the squared residual of the closed-chain IK
   (a pelvis pose the legs cannot reach);
 - the floor can push, not pull: ``1e3`` times the squared shortfall of the vertical ground
@@ -75,13 +80,14 @@ from .. import muscle_mechanics as mm
 from ..builtin_model.hill import SPECIFIC_TENSION
 from ..dynamics import acceleration_response, newton_euler
 from ..errors import ModelError
-from ..kinematics import body_jacobians
+from ..kinematics import body_jacobians, body_transforms
 from ..model import BodyModel
 from ..muscle_geometry import muscle_geometry
 from ..synthesis_names import CRITERIA, DEFAULT_CRITERION
 from ..zmp import Foot, center_of_pressure, up_vector
 from .forces import smooth_forces
 from .phases import free_coordinates, root_coordinates
+from .ranges import normal_ranges
 
 __all__ = [
     "CRITERIA",
@@ -206,6 +212,8 @@ class SampleModel:
                  penalties: PenaltyWeights | None = None,
                  contact_bodies: tuple[int, ...] | None = None,
                  smooth_sharing: bool = True,
+                 internal_wrench: bool = True,
+                 zmp_sharing: bool = True,
                  boundary_postures: tuple[np.ndarray, ...] = (),
                  penalty_floor: float | None = None) -> None:
         if criterion not in CRITERIA:
@@ -222,8 +230,7 @@ class SampleModel:
         roots = set(root_coordinates(model))
         self.joints = np.array([c for c in free_coordinates(model) if c not in roots],
                                dtype=int)
-        lo = np.array([model.coordinates[c].range[0] for c in self.joints])
-        hi = np.array([model.coordinates[c].range[1] for c in self.joints])
+        lo, hi = normal_ranges(model, self.joints)
         for qb in boundary_postures:
             qb = np.asarray(qb, dtype=float)[self.joints]
             lo, hi = np.minimum(lo, qb), np.maximum(hi, qb)
@@ -236,6 +243,8 @@ class SampleModel:
             bodies = np.array([p.body for f in feet for p in f.points])
             self._on_contact_body = bodies == np.asarray(contact_bodies)[self._owner]
         self.smooth_sharing = bool(smooth_sharing)
+        self.internal_wrench = bool(internal_wrench) and len(feet) == 2
+        self.zmp_sharing = bool(zmp_sharing)
         self.uses_muscles = criterion in MUSCLE_CRITERIA
         self.reserves = np.zeros(0, dtype=int)
         self.muscle_params = None
@@ -324,13 +333,17 @@ class SampleModel:
         near = h < self.floor + self.tolerance
         nf = len(self.feet)
         dist = np.zeros((q.shape[0], nf))
+        centroids = np.zeros((q.shape[0], nf, 3))
         use_all = self.centroid_weights(h)
+        centre = center_of_pressure(root, self.up, self.floor)[0]
+        centre = np.where(np.isfinite(centre), centre, com)
         for k in range(nf):
             cols = owner == k
             use = use_all[:, cols]
             centroid = (sole[:, cols] * use[..., None]).sum(axis=1) / use.sum(axis=1,
                                                                             keepdims=True)
-            rel = centroid - com
+            centroids[:, k] = centroid
+            rel = centroid - (centre if self.zmp_sharing else com)
             rel -= (rel @ self.up)[:, None] * self.up
             dist[:, k] = np.linalg.norm(rel, axis=1)
         inv = np.where(contact, 1.0 / np.maximum(dist, 1e-9), 0.0)
@@ -361,7 +374,10 @@ class SampleModel:
         out.extra["com"] = com
         out.extra["qd"] = qd
         if self.uses_muscles if muscles is None else muscles:
-            out.muscles = self.muscle_state(q, qd, tau, copies)
+            free = None
+            if self.internal_wrench and contact.all(axis=1).any():
+                free = self.internal_wrench_columns(J, o, centroids, contact)
+            out.muscles = self.muscle_state(q, qd, tau, copies, free)
         return out
 
     def _dynamics(self, q, qd, qdd, copies):
@@ -399,8 +415,84 @@ class SampleModel:
             R[lin], o[lin] = R[b], o[b]
         return tau, root, R, o
 
+    def internal_wrench_columns(self, J: np.ndarray, o: np.ndarray, centroids: np.ndarray,
+                                contact: np.ndarray) -> np.ndarray:
+        """What the internal wrench between two feet down asks of the joints (F, n, 5).
+
+        In double support the ground reaction's split between the feet is a closed chain's
+        indeterminacy: the paper's rule fixes it, each foot taking a fraction of the whole
+        wrench. On top of that split the feet may exert on each other, through the ground,
+        a horizontal force pair (equal and opposite, at their contact centroids) and a
+        moment pair; neither changes the whole reaction, its ZMP or the feet's vertical
+        loads. The muscle-force problem chooses them with the forces
+        (:func:`.forces.smooth_forces`' free unknowns), each costing ``(f / F_u)^2`` and
+        ``(m / M_u)^2`` with ``F_u`` a tenth of body weight and ``M_u`` that times 0.1 m
+        (a tenth of body weight moved 10 cm on a foot), about what one muscle at full
+        activation costs -- our choice, standing in for the friction and centre of pressure
+        limits: the muscles, not a fixed rule, decide how the legs share the load. A force
+        pair lets a wide stance's legs push apart along themselves; a moment pair moves
+        each foot's centre of pressure from the ZMP onto its own sole.
+
+        Columns: the force pair along the two horizontal axes, then the moment pair about
+        x, y and z, in ground; zero where a foot is up.
+        """
+        F = J.shape[0]
+        n = J.shape[-1]
+        weight = self.model.mass * float(np.linalg.norm(self.model.gravity))
+        f_unit, m_unit = 0.5 * weight, 0.1 * weight
+        axes = np.eye(3)
+        horizontal = [a - (a @ self.up) * self.up for a in axes]
+        horizontal = sorted(horizontal, key=lambda a: -np.linalg.norm(a))[:2]
+        horizontal = [a / np.linalg.norm(a) for a in horizontal]
+        cols = np.zeros((F, n, 5))
+        both = contact.all(axis=1)
+        for j in range(5):
+            for k, sign in ((0, 1.0), (1, -1.0)):
+                body = self.feet[k].load_body
+                if j < 2:
+                    f = np.broadcast_to(sign * f_unit * horizontal[j], (F, 3))
+                    n_world = np.cross(centroids[:, k], f)
+                else:
+                    f = np.zeros((F, 3))
+                    n_world = np.broadcast_to(sign * m_unit * axes[j - 2], (F, 3))
+                n_origin = n_world - np.cross(o[:, body], f)
+                # the muscles supply what the wrench on the foot takes off: + J' w
+                cols[:, :, j] += (np.einsum("fin,fi->fn", J[:, k, :3], n_origin)
+                                  + np.einsum("fin,fi->fn", J[:, k, 3:], f))
+        return np.where(both[:, None, None], cols, 0.0)
+
+    def internal_wrench_actuators(self, q: np.ndarray, contact: np.ndarray):
+        """The internal wrench of :meth:`internal_wrench_columns` at the postures ``q``
+        (F, n) as actuators for :func:`musclemotion.core.static_opt.muscle_forces`, on
+        the coordinates the muscles act on (so that the analysis of a synthesised motion
+        shares its load between the feet as the optimiser did), or None where the model
+        or the feet have none."""
+        from ..static_opt import ActuatorColumns
+
+        if not (self.internal_wrench and self.uses_muscles):
+            return None
+        contact = np.asarray(contact, dtype=bool)
+        if not contact.all(axis=1).any():
+            return None
+        X = body_transforms(self.model, q)
+        o = X[..., :3, 3]
+        bodies, offsets, owner, _, _ = self._points()
+        sole = np.einsum("fkij,kj->fki", X[:, bodies, :3, :3], offsets) + o[:, bodies]
+        use = self.centroid_weights(sole @ self.up)
+        centroids = np.stack([(sole[:, owner == k] * use[:, owner == k, None]).sum(axis=1)
+                              / use[:, owner == k].sum(axis=1, keepdims=True)
+                              for k in range(len(self.feet))], axis=1)
+        cols = self.internal_wrench_columns(self.load_jacobians(q), o, centroids, contact)
+        cols[:, ~self.actuated] = 0.0
+        names = tuple(f"internal_{a}" for a in ("force_1", "force_2", "moment_x",
+                                                "moment_y", "moment_z"))
+        K = len(names)
+        return ActuatorColumns(names, ("internal",) * K, cols.transpose(0, 2, 1),
+                               np.ones(K), np.full(K, -np.inf), np.full(K, np.inf))
+
     def muscle_state(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray,
-                     copies: tuple[np.ndarray, np.ndarray] | None = None) -> MuscleOutputs:
+                     copies: tuple[np.ndarray, np.ndarray] | None = None,
+                     free: np.ndarray | None = None) -> MuscleOutputs:
         """Passive forces, the uncapped ``sum (f_con/A)^2`` forces, activations.
 
         Parameters
@@ -416,6 +508,9 @@ class SampleModel:
             differences are the derivatives. Rows of one geometry (a base row and its
             copies whose geometry is the base's) share their lengths, moment arms and
             passive forces: those are computed once per geometry.
+        free : ndarray, shape (F, n, r), optional
+            Generalised forces per unit of unknowns the force problem may choose besides
+            the forces, at unit cost each (:meth:`internal_wrench_columns`).
         """
         mp = self.muscle_params
         cols = self.columns
@@ -425,7 +520,7 @@ class SampleModel:
             L, R = geo.length, geo.moment_arm
             passive = mm.passive_force(mp, L)
             A, b = self._so_system(R, tau, passive, rows_c)
-            z, _ = smooth_forces(A, b)
+            z, _ = smooth_forces(A, b, free=None if free is None else free[:, rows_c])
         else:
             base_of, is_base = copies
             B = np.flatnonzero(is_base)
@@ -446,9 +541,12 @@ class SampleModel:
             A_g, bp_g = self._so_parts(R_all, passive_g, rows_c)
             b = tau[:, rows_c] - bp_g[gi]
             z = np.empty((q.shape[0], len(cols)))
-            z[B], lam = smooth_forces(A_g[:B.size], b[B])
+            fr = None if free is None else free[:, rows_c]
+            z[B], lam = smooth_forces(A_g[:B.size], b[B],
+                                      free=None if fr is None else fr[B])
             if C.size:
-                z[C], _ = smooth_forces(A_g, b[C], lam[bi[C]], rows=gi[C])
+                z[C], _ = smooth_forces(A_g, b[C], lam[bi[C]], rows=gi[C],
+                                        free=None if fr is None else fr[C])
             L, R, passive = L_all[gi], R_all[gi], passive_g[gi]
         active = z > 0.0
         force = passive + z * cols

@@ -47,19 +47,30 @@ def _inner(y: np.ndarray, mu: float) -> tuple[np.ndarray, np.ndarray]:
     return z, dz
 
 
-def _dual(lam, A, b, mu, w):
+def _dual(lam, A, b, mu, w, free=None):
     y = np.matmul(lam[:, None, :], A)[:, 0]
     z, dz = _inner(y, mu)
     value = (np.sum(z * z - mu * np.log(z) - y * z, axis=1) + np.sum(lam * b, axis=1)
              - np.sum(lam * lam, axis=1) / (4.0 * w))
     grad = b - np.matmul(A, z[..., None])[..., 0] - lam / (2.0 * w)
+    if free is not None:  # min v^2 - y_v v at v = y_v / 2
+        yv = np.matmul(lam[:, None, :], free)[:, 0]
+        value = value - np.sum(yv * yv, axis=1) / 4.0
+        grad = grad - np.matmul(free, yv[..., None])[..., 0] / 2.0
     return value, grad, z, dz
 
 
 def smooth_forces(A: np.ndarray, b: np.ndarray, multipliers: np.ndarray | None = None, *,
                   mu: float = BARRIER, slack_weight: float = SLACK_WEIGHT,
-                  rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                  rows: np.ndarray | None = None,
+                  free: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Solve the barrier-smoothed force problem for every sample.
+
+    With ``free`` the problem has unbounded unknowns ``v`` besides the forces, costing
+    ``sum v^2`` (their units set by the columns of ``free``): ``min sum z^2 + sum v^2``
+    with ``A z + free v = b`` (the internal wrench between two feet down,
+    :meth:`.criteria.SampleModel.internal_wrench_columns`). They enter the dual as
+    ``-|free' lambda|^2 / 4``, smooth and concave, and are ``v = free' lambda / 2``.
 
     Parameters
     ----------
@@ -72,6 +83,9 @@ def smooth_forces(A: np.ndarray, b: np.ndarray, multipliers: np.ndarray | None =
     rows : ndarray of int, shape (F,), optional
         Sample ``f`` has the matrix ``A[rows[f]]`` (samples sharing a matrix: its row
         scaling is computed once).
+    free : ndarray, shape (F, m, r), optional
+        Each sample's columns of the free unknowns (in the units of ``A``'s rows, per
+        unit of ``v``); never shared through ``rows``.
 
     Returns
     -------
@@ -91,12 +105,16 @@ def smooth_forces(A: np.ndarray, b: np.ndarray, multipliers: np.ndarray | None =
         As, scale = As[rows], scale[rows]
     bs = b / scale
     eye = np.eye(m) / (2.0 * slack_weight)
+    fs = None
+    if free is not None:
+        fs = np.asarray(free, dtype=float) / scale[..., None]
+        eye = eye + np.matmul(fs, fs.transpose(0, 2, 1)) / 2.0  # (F, m, m)
     if multipliers is None:
         gram = np.matmul(As, As.transpose(0, 2, 1)) / 2.0 + eye
         lam = np.linalg.solve(gram, bs[..., None])[..., 0]
     else:
         lam = np.array(multipliers, dtype=float, copy=True)
-    value, grad, z, dz = _dual(lam, As, bs, mu, slack_weight)
+    value, grad, z, dz = _dual(lam, As, bs, mu, slack_weight, fs)
     tol = _TOL * (1.0 + np.max(np.abs(bs), axis=1))
     active = np.arange(F)
     for _ in range(_MAX_ITER):
@@ -107,14 +125,16 @@ def smooth_forces(A: np.ndarray, b: np.ndarray, multipliers: np.ndarray | None =
                 break
             Aa, ba, dza, ga, la, va = (As[active], bs[active], dz[active], grad[active],
                                        lam[active], value[active])
+            fa = None if fs is None else fs[active]
+            ea = eye if eye.ndim == 2 else eye[active]
         else:  # every sample still iterating: no copies
-            Aa, ba, dza, ga, la, va = As, bs, dz, grad, lam, value
-        H = np.matmul(Aa * dza[:, None, :], Aa.transpose(0, 2, 1)) + eye
+            Aa, ba, dza, ga, la, va, fa, ea = As, bs, dz, grad, lam, value, fs, eye
+        H = np.matmul(Aa * dza[:, None, :], Aa.transpose(0, 2, 1)) + ea
         d = np.linalg.solve(H, ga[..., None])[..., 0]
         t = np.ones(active.size)
         for _ in range(30):  # backtracking: the dual must not decrease
             trial = la + t[:, None] * d
-            v, g, zz, dzz = _dual(trial, Aa, ba, mu, slack_weight)
+            v, g, zz, dzz = _dual(trial, Aa, ba, mu, slack_weight, fa)
             ok = v >= va - 1e-12 * np.abs(va)
             if ok.all():
                 break

@@ -113,7 +113,12 @@ def analyse_motion(model: BodyModel, samples: SampleModel, times: np.ndarray, q:
     notes: list[str] = []
     if muscles and model.muscles:
         try:
-            mus = muscle_forces(model, qf, qdf, share.tau, criterion="pcsa", times=times)
+            # as the optimiser prices it: the feet's internal wrench chosen with the
+            # forces, and the muscles' own passive forces only (:mod:`.criteria`)
+            mus = muscle_forces(model, qf, qdf, share.tau, criterion="pcsa", times=times,
+                                passive_joint_moments=False,
+                                extra_actuators=samples.internal_wrench_actuators(
+                                    qf, contact))
         except ValueError as error:  # a solver failure on some frame: report, go on
             notes.append(f"muscle forces not computed: {error}")
     return MotionAnalysis(np.asarray(times, dtype=float), qf, qdf, qddf, share.tau, contact,

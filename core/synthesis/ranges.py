@@ -1,0 +1,79 @@
+"""Normal ranges of motion for the synthesis' joint-range penalty.
+
+The leg and back joints of OpenSim's gait models (and of the built-in body, which takes its
+leg joints from gait2392) are given ranges of +-90 degrees or so: wide enough for any
+capture's inverse kinematics, not where a body can go. A synthesised motion is only kept
+off positions no body can take by the joint-range penalty (:mod:`.criteria`), so it
+penalises excursions beyond the normal ranges of motion of the American Academy of
+Orthopaedic Surgeons (AAOS 1965, *Joint Motion: Method of Measuring and Recording*; the
+values as tabulated by Norkin & White, *Measurement of Joint Motion*), in the sign
+conventions of OpenSim's gait models:
+
+========================  =======================================  ================
+coordinate                AAOS normal range                        range, deg
+========================  =======================================  ================
+``hip_flexion``           flexion 120, extension 30                -30 to 120
+``hip_adduction``         adduction 30, abduction 45               -45 to 30
+``hip_rotation``          internal 45, external 45                 -45 to 45
+``ankle_angle``           dorsiflexion 20, plantar flexion 50      -50 to 20
+``lumbar_extension``      thoracolumbar extension 25, flexion 80   -80 to 25
+``lumbar_bending``        lateral flexion 35 each side             -35 to 35
+``lumbar_rotation``       rotation 45 each side                    -45 to 45
+========================  =======================================  ================
+
+Without them, minimum muscle action lets the swing foot hang at the ankle's +-90 degree
+limit (measured on the gait example: -82 degrees, where no muscle of the model resists).
+The knee keeps the model's range (AAOS gives flexion only). Each range is intersected
+with the model's, and widened by the caller to include the given boundary postures.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..model import BodyModel
+
+__all__ = ["NORMAL_RANGES_DEG", "normal_ranges"]
+
+#: Coordinate name (without the side suffix) -> (low, high), degrees.
+NORMAL_RANGES_DEG = {
+    "hip_flexion": (-30.0, 120.0),
+    "hip_adduction": (-45.0, 30.0),
+    "hip_rotation": (-45.0, 45.0),
+    "ankle_angle": (-50.0, 20.0),
+    "lumbar_extension": (-80.0, 25.0),
+    "lumbar_bending": (-35.0, 35.0),
+    "lumbar_rotation": (-45.0, 45.0),
+}
+
+
+def normal_ranges(model: BodyModel, coordinates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The model's ranges of ``coordinates`` (rad or m), narrowed to the normal ranges of
+    motion where one is known for the coordinate's name.
+
+    Parameters
+    ----------
+    model : BodyModel
+    coordinates : ndarray of int, shape (J,)
+
+    Returns
+    -------
+    low, high : ndarray, shape (J,)
+    """
+    low = np.array([model.coordinates[c].range[0] for c in coordinates], dtype=float)
+    high = np.array([model.coordinates[c].range[1] for c in coordinates], dtype=float)
+    for j, c in enumerate(coordinates):
+        coordinate = model.coordinates[c]
+        if coordinate.kind == "translational":
+            continue
+        name = coordinate.name
+        for suffix in ("_r", "_l"):
+            if name.endswith(suffix):
+                name = name[: -len(suffix)]
+        if name in NORMAL_RANGES_DEG:
+            lo, hi = np.radians(NORMAL_RANGES_DEG[name])
+            low[j], high[j] = max(low[j], lo), min(high[j], hi)
+            if low[j] > high[j]:  # a model whose range misses the normal one: keep its own
+                low[j] = model.coordinates[c].range[0]
+                high[j] = model.coordinates[c].range[1]
+    return low, high

@@ -1,0 +1,112 @@
+"""Double support in the synthesis: the internal wrench between the feet chosen with the
+muscle forces, the normal ranges of motion, and the analysis pricing it alike."""
+
+import numpy as np
+import pytest
+
+from musclemotion.core.builtin_model import default_model
+from musclemotion.core.static_opt import muscle_forces, solve_batch
+from musclemotion.core.synthesis.criteria import SampleModel
+from musclemotion.core.synthesis.forces import BARRIER, smooth_forces
+from musclemotion.core.synthesis.ranges import normal_ranges
+from musclemotion.core.zmp import contact_point_positions, default_feet, up_vector
+
+
+@pytest.fixture(scope="module")
+def body():
+    return default_model(1.75, 70.0)
+
+
+def _standing(model, knee_deg=20.0, frames=3):
+    """Feet side by side, knees bent, on the floor; slightly different each frame."""
+    q = np.tile([c.default for c in model.coordinates], (frames, 1)).astype(float)
+    for s in ("r", "l"):
+        q[:, model.coordinate_index(f"hip_flexion_{s}")] = np.radians(knee_deg / 2)
+        q[:, model.coordinate_index(f"knee_angle_{s}")] = -np.radians(knee_deg)
+        q[:, model.coordinate_index(f"ankle_angle_{s}")] = np.radians(knee_deg / 2)
+    q[:, model.coordinate_index("pelvis_tx")] += np.linspace(0.0, 0.02, frames)
+    feet = default_feet(model)
+    pos, _ = contact_point_positions(model, q, feet)
+    q[:, model.coordinate_index("pelvis_ty")] -= (pos @ up_vector(model)).min(axis=1)
+    return q, feet
+
+
+def test_free_unknowns_solve_the_same_problem_as_the_bounded_solver():
+    """``min sum z^2 + sum v^2, A z + B v = b, z >= 0``: the smooth dual with free columns
+    against the analysis' bounded solver with infinite bounds on v (to the barrier's
+    rounding, sqrt(mu))."""
+    rng = np.random.default_rng(7)
+    F, m, p, r = 4, 5, 12, 3
+    A = rng.normal(size=(F, m, p))
+    B = rng.normal(size=(F, m, r)) * 0.5
+    b = rng.normal(size=(F, m)) * 2.0
+    z, lam = smooth_forces(A, b, free=B)
+    scale = np.max(np.abs(A), axis=2)
+    v = np.einsum("fmr,fm->fr", B / scale[..., None], lam) / 2.0
+    assert np.allclose(np.einsum("fmp,fp->fm", A, z) + np.einsum("fmr,fr->fm", B, v), b,
+                       atol=1e-6)
+    lb = np.concatenate([np.zeros(p), np.full(r, -np.inf)])
+    ub = np.full(p + r, np.inf)
+    ref = solve_batch(np.concatenate([A, B], axis=2), b, lb, ub, 2.0)
+    assert np.max(np.abs(z - ref.z[:, :p])) < 3 * np.sqrt(BARRIER)
+    assert np.max(np.abs(v - ref.z[:, p:])) < 3 * np.sqrt(BARRIER)
+
+
+def test_the_internal_wrench_leaves_the_whole_body_alone(body):
+    """A force or moment pair between the feet is internal: nothing on the pelvis's six
+    coordinates, only on the legs'."""
+    q, feet = _standing(body)
+    sm = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0])
+    acts = sm.internal_wrench_actuators(q, np.ones((q.shape[0], 2), bool))
+    assert acts.forces.shape == (q.shape[0], 5, body.n_coordinates)
+    root = [body.coordinate_index(c) for c in ("pelvis_tilt", "pelvis_list",
+                                                "pelvis_rotation", "pelvis_tx",
+                                                "pelvis_ty", "pelvis_tz")]
+    assert np.abs(acts.forces[:, :, root]).max() < 1e-9
+    legs = [body.coordinate_index(f"{j}_{s}") for j in ("hip_flexion", "hip_adduction",
+                                                        "knee_angle", "ankle_angle")
+            for s in ("r", "l")]
+    assert np.abs(acts.forces[:, :, legs]).max() > 1.0
+    one_foot = np.column_stack([np.ones(q.shape[0], bool), np.zeros(q.shape[0], bool)])
+    assert sm.internal_wrench_actuators(q, one_foot) is None
+
+
+def test_the_muscles_share_the_load_cheaper_and_the_analysis_agrees(body):
+    """Standing with bent knees: letting the muscles choose the internal wrench costs less
+    than the paper's fixed split, and the analysis (bounded solver, same internal wrench)
+    gives the optimiser's activations."""
+    q, feet = _standing(body)
+    qd = np.zeros_like(q)
+    both = np.ones((q.shape[0], 2), bool)
+    fixed = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0],
+                        internal_wrench=False)
+    free = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0])
+    a_fixed = fixed.evaluate(q, qd, qd, both).muscles.activation
+    out = free.evaluate(q, qd, qd, both)
+    a_free = out.muscles.activation
+    assert np.sum(a_free ** 2) < np.sum(a_fixed ** 2)
+    analysed = muscle_forces(body, q, qd, out.tau, passive_joint_moments=False,
+                             extra_actuators=free.internal_wrench_actuators(q, both))
+    assert np.max(np.abs(analysed.activation - a_free)) < 0.02
+
+
+def test_normal_ranges_narrow_the_models_wide_ones(body):
+    joints = np.array([body.coordinate_index(c) for c in ("ankle_angle_r", "hip_flexion_l",
+                                                          "knee_angle_r", "lumbar_bending")])
+    lo, hi = normal_ranges(body, joints)
+    assert np.allclose(np.degrees(lo), [-50.0, -30.0,
+                                        np.degrees(body.coordinates[joints[2]].range[0]),
+                                        -35.0])
+    assert np.allclose(np.degrees(hi), [20.0, 120.0,
+                                        np.degrees(body.coordinates[joints[2]].range[1]),
+                                        35.0])
+    # the joint-range penalty charges the swing foot hanging at -80 deg, not at -40 deg
+    q, feet = _standing(body, frames=1)
+    sm = SampleModel(body, feet, 0.0, "torque", q_reference=q[0])
+    out = sm.evaluate(q, np.zeros_like(q), np.zeros_like(q), np.ones((1, 2), bool))
+    hanging = []
+    for angle in (-40.0, -80.0):
+        qa = q.copy()
+        qa[:, body.coordinate_index("ankle_angle_l")] = np.radians(angle)
+        hanging.append(float(sm.penalty(qa, out, np.zeros(1))[0]))
+    assert hanging[0] == pytest.approx(0.0, abs=1e-12) and hanging[1] > 1.0
