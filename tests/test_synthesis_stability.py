@@ -1,5 +1,7 @@
 """The stabilisation's pieces: the smooth support polygon against the exact one, the
-boundary posture's adjustment, and a stabilised motion checked at dense output times."""
+boundary posture's adjustment, the stabilisation's one-pass check against the analysis,
+and stabilised motions checked at dense output times (a kick-like motion, and the app's
+default pair of the bundled sample walk)."""
 
 from __future__ import annotations
 
@@ -13,9 +15,12 @@ from musclemotion.core.synthesis import SynthesisSettings, synthesize
 from musclemotion.core.synthesis.boundary import BoundaryState, boundary_conditions
 from musclemotion.core.synthesis.criteria import SampleModel
 from musclemotion.core.synthesis.phases import GaitEvent, foot_chains
-from musclemotion.core.synthesis.stabilise import posture_zmp, stabilise_posture
+from musclemotion.core.synthesis.result import analyse_motion
+from musclemotion.core.synthesis.stabilise import posture_zmp, stabilise_posture, zmp_distances
 from musclemotion.core.synthesis.support import smooth_signed_distance
 from musclemotion.core.zmp import contact_point_positions, default_feet
+from musclemotion.io.synthesis_inputs import load_synthesis_inputs
+from musclemotion.sample_data import sample_capture_path
 
 DEG = np.pi / 180
 UP = np.array([0.0, 1.0, 0.0])
@@ -119,6 +124,53 @@ def test_the_motion_is_stable_at_every_output_frame(body) -> None:
     result = synthesize(body, bc, SynthesisSettings(criterion="torque", harmonics=2,
                                                     samples=21, max_iterations=15),
                         output_times=np.linspace(0.0, 0.5, 61))
+    assert result.motion.zmp_inside_fraction == 1.0, result.warnings
+    for end in result.boundary_errors().values():
+        assert end["position_deg"] < 0.1 and end["velocity_deg_s"] < 1.0
+
+
+def test_the_one_pass_check_decides_as_the_analysis(body) -> None:
+    """The stabilisation's check at every iterate (one pass of the sample model) says
+    inside exactly where the analysis of the motion does, with the same distance outside:
+    a stance whose pelvis accelerates forwards and sideways by up to 8 m/s^2 (its ZMP
+    moving from inside to well outside), on both feet and on the left foot."""
+    q0 = _stance(body, 4.0)
+    n = body.n_coordinates
+    T = 24
+    q = np.repeat(q0[None], T, axis=0)
+    qd = np.zeros((T, n))
+    qdd = np.zeros((T, n))
+    a = np.linspace(-8.0, 8.0, T)
+    qdd[:, body.coordinate_index("pelvis_tx")] = a
+    qdd[:, body.coordinate_index("pelvis_tz")] = a[::-1] / 2
+    contact = np.array([(True, True), (False, True)] * (T // 2))
+    feet = default_feet(body)
+    chains, _ = foot_chains(body, feet, q0)
+    sm = SampleModel(body, feet, 0.0, "torque", q_reference=q0,
+                     contact_bodies=tuple(c.contact_body for c in chains))
+    st = analyse_motion(body, sm, np.linspace(0, 1, T), q, qd, qdd, contact,
+                        muscles=False).stability
+    inside, distance, smooth = zmp_distances(sm, q, qd, qdd, contact)
+    assert 0 < inside.sum() < T
+    assert np.array_equal(inside, st.inside)
+    assert np.allclose(distance, st.distance, atol=1e-9)
+    assert np.all(smooth[inside] < 0)
+
+
+def test_the_sample_walks_default_pair_is_stable_at_every_frame() -> None:
+    """The app's default pair on the bundled sample (1.30-1.70 s, the right foot off at
+    1.405 s), minimum muscle action: the ZMP is inside the support area at all 41 frames.
+    Before, the frame 5 ms after the foot-off stayed 11 cm outside the stance foot (the
+    stabilisation raised that frame's margin by the whole excursion, asking for the ZMP
+    14 cm inside a foot) and the result was inside at 39 of 41 frames."""
+    from musclemotion.core.synthesis.boundary import acceleration_choice
+
+    states, held = acceleration_choice("free")
+    inputs = load_synthesis_inputs(sample_capture_path(), 1.30, 1.70, accelerations=states)
+    result = synthesize(inputs.model, inputs.boundary,
+                        SynthesisSettings(samples=21, boundary_accelerations=held),
+                        reference=inputs.reference, output_times=inputs.frames)
+    assert result.motion.times.size == 41
     assert result.motion.zmp_inside_fraction == 1.0, result.warnings
     for end in result.boundary_errors().values():
         assert end["position_deg"] < 0.1 and end["velocity_deg_s"] < 1.0

@@ -194,66 +194,49 @@ def run_gauss_newton(constraints: StabilityConstraints, anchor: np.ndarray, *,
     ------
     Cancelled
     """
-    cancel = cancel or constraints.cancel
-    began = time.perf_counter()
     anchor = np.asarray(anchor, dtype=float)
     stage = "stability" if stability else "feasibility"
+    x0 = anchor if x0 is None else np.asarray(x0, dtype=float)
+    watch = _Iterates(constraints, stage, max_evaluations, x0, stop, progress, cancel)
     n = anchor.size
     margin = constraints.margin
     w = np.sqrt(constraints.grid.grid.weights / constraints.duration) / MARGIN_UNIT
     if not stability:
         w = np.zeros_like(w)
     root_pull = np.sqrt(pull)
-    state = {"iterations": 0, "message": "", "best": None}
+    best = None  # (sum of squares, x, constraints there): trf returns its last iterate
 
     def residuals(x):
+        nonlocal best
         e = constraints.evaluate(x)
         excess = np.clip(e["g"] + margin, 0.0, None)
         r = np.concatenate([w * excess, np.sqrt(np.clip(e["Pt"], 0.0, None) + PENALTY_FLOOR),
                             root_pull * (x - anchor)])
         value = float(r @ r)
-        if state["best"] is None or value < state["best"][0]:
-            state["best"] = (value, np.array(x, dtype=float))
+        if best is None or value < best[0]:
+            best = (value, np.array(x, dtype=float), e)
         return r
 
     def jacobian(x):
-        state["iterations"] += 1
-        progress(state["iterations"], max_evaluations, stage)
-        if cancel.cancelled:
-            raise Cancelled()
-        constraints.accept(x)
+        if watch(x):
+            raise _GoalReached()
         e = constraints.evaluate(x)
         active = (e["g"] + margin > 0.0)[:, None]
         root_p = np.sqrt(np.clip(e["Pt"], 0.0, None) + PENALTY_FLOOR)
-        J = np.vstack([np.where(active, w[:, None] * e["dg"], 0.0),
-                       e["dPt"] / (2.0 * root_p[:, None]), root_pull * np.eye(n)])
-        if stop is not None and stop(np.asarray(x, dtype=float)):
-            state["message"] = "stopped: goal reached"
-            state["x"] = np.array(x, dtype=float)
-            raise _GoalReached()
-        return J
+        return np.vstack([np.where(active, w[:, None] * e["dg"], 0.0),
+                          e["dPt"] / (2.0 * root_p[:, None]), root_pull * np.eye(n)])
 
-    x0 = anchor if x0 is None else np.asarray(x0, dtype=float)
-    start = constraints.evaluate(x0)
-    constraints.accept(x0)
     if n == 0 or (stop is not None and stop(x0)):
-        return StageReport(stage, x0, float(np.max(start["g"])), float(np.max(start["g"])),
-                           0, 0, 0.0, "nothing to do", {"penalty": start["P"]})
-    evaluations0 = constraints.evaluations
+        return watch.report(x0, "nothing to do")
     try:
         result = least_squares(residuals, x0, jac=jacobian, method="trf",
                                max_nfev=int(max_evaluations), xtol=1e-10, ftol=1e-10,
                                gtol=1e-10)
-        x, message = np.asarray(result.x, dtype=float), str(result.message)
     except _GoalReached:
-        x, message = state["x"], state["message"]
-    if state["best"] is not None and state["message"] != "stopped: goal reached":
-        x = state["best"][1]  # trf returns its last iterate; the best seen is as good
-    end = constraints.evaluate(x)
-    return StageReport(stage, x, float(np.max(start["g"])), float(np.max(end["g"])),
-                       state["iterations"], constraints.evaluations - evaluations0,
-                       time.perf_counter() - began, message,
-                       {"max_zmp_distance_m": float(np.max(end["g"])), "penalty": end["P"]})
+        return watch.report(watch.x, watch.message)
+    if best is None:
+        return watch.report(np.asarray(result.x, dtype=float), str(result.message))
+    return watch.report(best[1], str(result.message), best[2])
 
 
 def run_projection(constraints: StabilityConstraints, anchor: np.ndarray, x0: np.ndarray, *,
@@ -273,11 +256,9 @@ def run_projection(constraints: StabilityConstraints, anchor: np.ndarray, x0: np
     ------
     Cancelled
     """
-    cancel = cancel or constraints.cancel
-    began = time.perf_counter()
     anchor = np.asarray(anchor, dtype=float)
     x0 = np.asarray(x0, dtype=float)
-    state = {"iterations": 0, "message": "", "x": None}
+    watch = _Iterates(constraints, "stability", max_iterations, x0, stop, progress, cancel)
 
     def objective(x):
         d = x - anchor
@@ -287,21 +268,10 @@ def run_projection(constraints: StabilityConstraints, anchor: np.ndarray, x0: np
         return STABILITY_PULL * (x - anchor) + constraints.evaluate(x)["dP"]
 
     def callback(intermediate_result):
-        state["iterations"] += 1
-        progress(state["iterations"], max_iterations, "stability")
-        x = np.asarray(getattr(intermediate_result, "x", intermediate_result), dtype=float)
-        if cancel.cancelled:
-            state["message"] = "cancelled"
-            raise StopIteration
-        constraints.accept(x)
-        if stop is not None and stop(x):
-            state["message"] = "stopped: goal reached"
-            state["x"] = x.copy()
+        if watch(np.asarray(getattr(intermediate_result, "x", intermediate_result),
+                            dtype=float)):
             raise StopIteration
 
-    start = constraints.evaluate(x0)
-    constraints.accept(x0)
-    evaluations0 = constraints.evaluations
     result = minimize(objective, x0, jac=gradient, method="SLSQP",
                       bounds=[(v - radius, v + radius) for v in x0],
                       constraints=[{"type": "ineq",
@@ -310,21 +280,71 @@ def run_projection(constraints: StabilityConstraints, anchor: np.ndarray, x0: np
                                     "jac": lambda x: -constraints.evaluate(x)["dg"]}],
                       callback=callback,
                       options={"maxiter": int(max_iterations), "ftol": 1e-10})
-    if state["message"] == "cancelled" or cancel.cancelled:
-        raise Cancelled()
-    x = state["x"] if state["x"] is not None else np.asarray(result.x, dtype=float)
+    x = watch.x if watch.x is not None else np.asarray(result.x, dtype=float)
+    message = watch.message or str(result.message)
     end = constraints.evaluate(x) if np.all(np.isfinite(x)) else None
-    worse = (end is None or not np.isfinite(end["P"])
-             or np.max(end["g"] + constraints.margin) > np.max(start["g"] + constraints.margin)
-             or end["P"] > start["P"] + 1e-3)
-    message = state["message"] or str(result.message)
-    if worse:
-        x, end = x0, start
-        message += "; no improvement, the Gauss-Newton result kept"
-    return StageReport("stability", x, float(np.max(start["g"])), float(np.max(end["g"])),
-                       state["iterations"], constraints.evaluations - evaluations0,
-                       time.perf_counter() - began, message,
-                       {"max_zmp_distance_m": float(np.max(end["g"])), "penalty": end["P"]})
+    if (end is None or not np.isfinite(end["P"])
+            or np.max(end["g"] + constraints.margin)
+            > np.max(watch.start["g"] + constraints.margin)
+            or end["P"] > watch.start["P"] + 1e-3):
+        return watch.report(x0, message + "; no improvement, the Gauss-Newton result kept",
+                            watch.start)
+    return watch.report(x, message)
+
+
+class _Iterates:
+    """What :func:`run_gauss_newton` and :func:`run_projection` do at each iterate and at
+    the end: count and report it, stop on cancel, warm-start the closed-chain IK from it,
+    end the stage once ``stop`` holds, and the stage's report.
+
+    Calling it with an iterate returns True once ``stop`` holds there (then ``x`` and
+    ``message`` say where and why); it raises :class:`Cancelled` when the token is set.
+    """
+
+    def __init__(self, constraints: StabilityConstraints, stage: str, total: int,
+                 x0: np.ndarray, stop, progress: ProgressCallback,
+                 cancel: CancelToken | None) -> None:
+        self.began = time.perf_counter()
+        self.constraints = constraints
+        self.stage = stage
+        self.total = total
+        self.stop = stop
+        self.progress = progress
+        self.cancel = cancel or constraints.cancel
+        self.iterations = 0
+        self.message = ""
+        self.x: np.ndarray | None = None
+        self.start = constraints.evaluate(x0)
+        constraints.accept(x0)
+        self.evaluations0 = constraints.evaluations
+
+    def __call__(self, x: np.ndarray) -> bool:
+        self.iterations += 1
+        self.progress(self.iterations, self.total, self.stage)
+        if self.cancel.cancelled:
+            raise Cancelled()
+        self.constraints.accept(x)
+        if self.stop is not None and self.stop(np.asarray(x, dtype=float)):
+            self.message = "stopped: goal reached"
+            self.x = np.array(x, dtype=float)
+            return True
+        return False
+
+    def report(self, x: np.ndarray, message: str, end: dict | None = None) -> StageReport:
+        """The stage's report, ending at ``x`` (``end``: the constraints there as the
+        stage saw them, if known). The closed-chain IK's warm start is left at the state
+        of ``x`` as the stage saw it: near a straight knee the IK's solution depends on
+        where it starts, and the last iterate's (a step the stage did not take, or a
+        projection that did not help) put the next stage on another solution (measured:
+        a sample's ZMP 2 cm further out)."""
+        end = self.constraints.evaluate(x) if end is None else end
+        self.constraints.grid.guess = end["state"].q.copy()
+        return StageReport(self.stage, x, float(np.max(self.start["g"])),
+                           float(np.max(end["g"])), self.iterations,
+                           self.constraints.evaluations - self.evaluations0,
+                           time.perf_counter() - self.began, message,
+                           {"max_zmp_distance_m": float(np.max(end["g"])),
+                            "penalty": end["P"]})
 
 
 class _GoalReached(Exception):

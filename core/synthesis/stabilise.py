@@ -22,7 +22,9 @@ motion, by Gauss-Newton on its squared excursions and a final SLSQP projection
 (:func:`.optimise.run_gauss_newton`, :func:`.optimise.run_projection`, driven by
 :func:`.synthesize.synthesize`). :func:`motion_stability` reports the paper's s (eq. 31)
 and S (eq. 32) of a synthesised motion exactly as the analysis does
-(:func:`musclemotion.core.zmp.stability`).
+(:func:`musclemotion.core.zmp.stability`); :func:`zmp_distances` is what the
+stabilisation checks at every iterate (inside or not, as the analysis decides it, and the
+smooth distance its optimiser sees), in one pass.
 """
 
 from __future__ import annotations
@@ -46,12 +48,12 @@ from .criteria import SampleModel
 from .phases import FootChain, trunk_coordinates
 from .support import signed_distance, smooth_signed_distance
 
-__all__ = ["PostureAdjustment", "motion_stability", "posture_zmp", "stabilise_posture"]
+__all__ = ["PostureAdjustment", "motion_stability", "posture_zmp", "stabilise_posture",
+           "zmp_distances"]
 
 #: Central-difference step of the posture stabilisation's gradient (units of ``unit``:
 #: 1e-6 rad or 0.1 um); the closed-chain IK converges far below it.
 POSTURE_STEP = 1e-6
-
 
 
 @dataclass(frozen=True)
@@ -225,3 +227,35 @@ def motion_stability(samples: SampleModel, times: np.ndarray, q: np.ndarray, qd:
     st = stability(zmp, out.sole, out.sole_down, need[:, 3:] @ samples.up, samples.up)
     return st, stability_integral(st.s, times), zmp, out.sole
 
+
+def zmp_distances(samples: SampleModel, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                  contact: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where the ZMP is inside the exact support polygon, how far outside, and the smooth
+    signed distance the optimiser sees, in one pass of the sample model (what the
+    stabilisation checks, without the rest of :func:`.result.analyse_motion`).
+
+    Parameters
+    ----------
+    samples : SampleModel
+    q, qd, qdd : ndarray, shape (T, n)
+        Free coordinates (completed here), rad / m and rates.
+    contact : ndarray of bool, shape (T, n_f)
+        Feet down.
+
+    Returns
+    -------
+    inside : ndarray of bool, shape (T,)
+        As :func:`motion_stability` decides it (False without support).
+    distance : ndarray, shape (T,)
+        From the ZMP to the exact polygon, m: 0 inside, +inf without support.
+    smooth : ndarray, shape (T,)
+        :func:`.support.smooth_signed_distance`, m (negative inside).
+    """
+    full = full_state(samples.model, q, qd, qdd)
+    out = samples.evaluate(*full, contact, muscles=False)
+    st = stability(out.zmp, out.sole, out.sole_down, out.vertical_force, samples.up)
+    distance = np.where(st.in_contact, st.distance, np.inf)
+    smooth = smooth_signed_distance(out.zmp, out.sole, out.sole @ samples.up,
+                                    contact[:, samples._owner], samples.floor,
+                                    samples.tolerance, samples.up)
+    return st.inside, distance, smooth

@@ -37,7 +37,7 @@ from .objective import Objective, StabilityConstraints
 from .optimise import StageReport, run_gauss_newton, run_projection, run_stage
 from .phases import foot_chains, free_coordinates, support_phases, trunk_coordinates
 from .result import SynthesisResult, analyse_motion
-from .stabilise import stabilise_posture
+from .stabilise import stabilise_posture, zmp_distances
 from .state import MotionEvaluator
 
 __all__ = ["REFINEMENTS", "SynthesisSettings", "synthesize"]
@@ -47,7 +47,9 @@ FEASIBLE_PENALTY = 1e-6
 #: A smooth excursion beyond the margin below this counts as removed, m.
 REACHED_TOLERANCE = 2e-3
 #: Times the stabilisation's grid is refined with the output times where the ZMP is out.
-REFINEMENTS = 2
+#: A round stops as soon as the ZMP is inside at its samples, so a frame beside one may
+#: still be out by a fraction of a millimetre: the sample walk's 2.35-2.75 s needed four.
+REFINEMENTS = 4
 
 
 @dataclass(frozen=True)
@@ -136,35 +138,50 @@ def _grid_like(evaluator: MotionEvaluator, grid, times: np.ndarray):
     return out
 
 
-def _stabilise_motion(evaluator, samples, grid, out_grid, x_opt, analysis, stages, margin,
+def _stabilise_motion(evaluator, samples, grid, out_grid, x_opt, stages, margin,
                       max_evaluations, progress, cancel) -> np.ndarray:
     """Minimise S from the optimum on the optimiser's grid, then check the exact support
     polygon at the grid's samples and at the output times.
 
-    Where the ZMP is still out -- at output times between the grid's samples, or where
-    the smooth polygon the optimiser sees (:func:`.support.smooth_signed_distance`) is
-    larger than the exact one, as along the long edges of a double-support polygon -- those
-    times join the grid with their margin raised by the exact excursion, and S is
-    minimised again (at most :data:`REFINEMENTS` times, and only while the optimiser
-    removed the excursions it saw: where it could not, more samples will not help)."""
-    x = x_opt
-    g = grid
-    extra: dict[float, float] = {}  # time -> margin added there, m
-    best = None  # ((frames out, largest excursion), x): a round may make things worse
+    Where the ZMP is still out -- at output times between the grid's samples (as just
+    after a foot-off, where the ZMP has to be over the stance foot at once), or where the
+    smooth polygon the optimiser sees (:func:`.support.smooth_signed_distance`) is larger
+    than the exact one, as along the long edges of a double-support polygon -- those times
+    join the grid, their margin raised by how much further out the exact polygon puts the
+    ZMP than the smooth one, and S is minimised again (at most :data:`REFINEMENTS` times,
+    and only while the optimiser removed the excursions it saw: where it could not, more
+    samples will not help). A time the optimiser did not see keeps the plain margin where
+    the two distances agree: raising it by the whole excursion, as before, asked the ZMP
+    13 cm out 5 ms after the sample walk's foot-off to go 14 cm inside the stance foot,
+    which no motion can, and that frame stayed out."""
+    scale = evaluator.layout.scale
+
+    def check(g, xx, state=None):
+        """Inside (T,), exact distance (T,) and smooth distance (T,) on ``g`` at ``xx``;
+        ``state`` where the constraints already solved it."""
+        if state is None:
+            state, _ = evaluator.evaluate(g, scale * xx)
+        return zmp_distances(samples, state.q, state.qd, state.qdd, g.targets.contact)
 
     def key(t: float) -> float:
         return round(float(t), 9)
 
+    x = x_opt
+    g = grid
+    margins: dict[float, float] = {}  # time -> margin there where raised, m
+    best = None  # ((frames out, largest excursion), x): a round may make things worse
     for _ in range(REFINEMENTS + 1):
-        def inside(xx, g=g) -> bool:
-            return bool(analysis(g, xx).stability.inside.all())
-
         reached = None
-        if not inside(x):
+        if not check(g, x)[0].all():
+            constraints = StabilityConstraints(
+                evaluator, samples, g, margin=np.array([margins.get(key(t), margin)
+                                                        for t in g.times]), cancel=cancel)
+
+            def inside(xx, g=g, constraints=constraints) -> bool:
+                # the state the constraints solved at ``xx`` (cached), not a new analysis
+                return bool(check(g, xx, constraints.evaluate(xx)["state"])[0].all())
+
             # the paper: S minimised from the optimum (Gauss-Newton on its excursions)
-            margins = margin + np.array([extra.get(key(t), 0.0) for t in g.times])
-            constraints = StabilityConstraints(evaluator, samples, g, margin=margins,
-                                               cancel=cancel)
             report = run_gauss_newton(constraints, x_opt, x0=x,
                                       max_evaluations=max_evaluations, stop=inside,
                                       progress=progress, cancel=cancel)
@@ -177,19 +194,21 @@ def _stabilise_motion(evaluator, samples, grid, out_grid, x_opt, analysis, stage
                 x = report.x
             excursion = constraints.evaluate(x)["g"] + constraints.margin
             reached = bool(np.max(excursion) <= REACHED_TOLERANCE) or inside(x)
-        on_grid = analysis(g, x).stability
-        out = analysis(out_grid, x).stability
-        score = (int((~out.inside).sum()), float(out.distance.max(initial=0.0)))
+        on_grid = check(g, x)
+        out = check(out_grid, x)
+        score = (int((~out[0]).sum()), float(np.max(out[1], initial=0.0)))
         if best is None or score < best[0]:
             best = (score, x)
-        if on_grid.inside.all() and out.inside.all():
+        if on_grid[0].all() and out[0].all():
             break
         if reached is False:
             break  # the smooth excursions were not removed: more samples will not help
-        for st, times in ((on_grid, g.times), (out, out_grid.times)):
-            for t, d in zip(times[~st.inside], st.distance[~st.inside], strict=True):
-                extra[key(t)] = extra.get(key(t), 0.0) + float(d) + margin
-        g = _grid_like(evaluator, g, np.union1d(g.times, out_grid.times[~out.inside]))
+        for (ins, distance, smooth), times in ((on_grid, g.times), (out, out_grid.times)):
+            for t, d, s in zip(times[~ins], distance[~ins], smooth[~ins], strict=True):
+                if np.isfinite(d):
+                    margins[key(t)] = max(margins.get(key(t), margin),
+                                          margin + max(float(d - s), 0.0))
+        g = _grid_like(evaluator, g, np.union1d(g.times, out_grid.times[~out[0]]))
     return best[1]
 
 
@@ -339,7 +358,7 @@ def synthesize(model: BodyModel, boundary: BoundaryConditions,
     before = analysis(grid, x_opt)
     S_before = before.S
     if settings.stabilise:
-        x = _stabilise_motion(evaluator, samples, grid, out_grid, x_opt, analysis, stages,
+        x = _stabilise_motion(evaluator, samples, grid, out_grid, x_opt, stages,
                               settings.margin, settings.stability_evaluations, progress,
                               cancel)
         after = analysis(grid, x)
