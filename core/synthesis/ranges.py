@@ -15,7 +15,7 @@ coordinate                AAOS normal range                        range, deg
 ``hip_flexion``           flexion 120, extension 30                -30 to 120
 ``hip_adduction``         adduction 30, abduction 45               -45 to 30
 ``hip_rotation``          internal 45, external 45                 -45 to 45
-``ankle_angle``           dorsiflexion 20, plantar flexion 50      -50 to 20
+``ankle_angle``           plantar flexion 50                       -50 to the model's
 ``lumbar_extension``      thoracolumbar extension 25, flexion 80   -80 to 25
 ``lumbar_bending``        lateral flexion 35 each side             -35 to 35
 ``lumbar_rotation``       rotation 45 each side                    -45 to 45
@@ -23,8 +23,12 @@ coordinate                AAOS normal range                        range, deg
 
 Without them, minimum muscle action lets the swing foot hang at the ankle's +-90 degree
 limit (measured on the gait example: -82 degrees, where no muscle of the model resists).
-The knee keeps the model's range (AAOS gives flexion only). Each range is intersected
-with the model's, and widened by the caller to include the given boundary postures.
+The knee keeps the model's range (AAOS gives flexion only), and so does the ankle's
+dorsiflexion: AAOS's 20 degrees are measured unloaded, and a loaded ankle goes further (a
+body leaning over its stance foot to keep its ZMP inside needed more on the kick-like
+test motion of ``tests/test_synthesis_stability.py``, which a 20 degree limit made
+unstable at 9 of 61 frames). Each range is intersected with the model's, and widened by
+the caller to include the given boundary postures.
 """
 
 from __future__ import annotations
@@ -40,7 +44,7 @@ NORMAL_RANGES_DEG = {
     "hip_flexion": (-30.0, 120.0),
     "hip_adduction": (-45.0, 30.0),
     "hip_rotation": (-45.0, 45.0),
-    "ankle_angle": (-50.0, 20.0),
+    "ankle_angle": (-50.0, np.inf),  # dorsiflexion: see the module docstring
     "lumbar_extension": (-80.0, 25.0),
     "lumbar_bending": (-35.0, 35.0),
     "lumbar_rotation": (-45.0, 45.0),
@@ -71,7 +75,7 @@ def normal_ranges(model: BodyModel, coordinates: np.ndarray) -> tuple[np.ndarray
             if name.endswith(suffix):
                 name = name[: -len(suffix)]
         if name in NORMAL_RANGES_DEG:
-            lo, hi = np.radians(NORMAL_RANGES_DEG[name])
+            lo, hi = np.radians(np.asarray(NORMAL_RANGES_DEG[name], dtype=float))
             low[j], high[j] = max(low[j], lo), min(high[j], hi)
             if low[j] > high[j]:  # a model whose range misses the normal one: keep its own
                 low[j] = model.coordinates[c].range[0]
