@@ -176,12 +176,14 @@ def test_fast_load_sharing_is_the_papers_rule(body) -> None:
     contact = np.array([[True, True], [True, False], [False, True]] * 2)
     feet = default_feet(body)
     floor = float(contact_point_positions(body, q, feet)[0][..., 1].min()) - 0.1
-    sm = SampleModel(body, feet, floor, "torque", smooth_sharing=False, tolerance=0.2)
-    out = sm.evaluate(q, qd, qdd, contact)
-    ref = share_ground_reaction(body, q, qd, qdd, feet, contact=contact, floor=floor,
-                                tolerance=0.2)
-    assert np.abs(out.tau - ref.tau).max() < 1e-9
-    assert np.abs(out.foot_wrench - ref.foot_wrench).max() < 1e-9
+    for about in ("com", "zmp"):  # the torque criteria's default, the muscle criteria's
+        sm = SampleModel(body, feet, floor, "torque", smooth_sharing=False, tolerance=0.2,
+                         zmp_sharing=about == "zmp")
+        out = sm.evaluate(q, qd, qdd, contact)
+        ref = share_ground_reaction(body, q, qd, qdd, feet, contact=contact, floor=floor,
+                                    tolerance=0.2, about=about)
+        assert np.abs(out.tau - ref.tau).max() < 1e-9
+        assert np.abs(out.foot_wrench - ref.foot_wrench).max() < 1e-9
 
 
 def test_smooth_forces_match_the_static_optimisation(body) -> None:

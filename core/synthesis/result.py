@@ -105,7 +105,8 @@ def analyse_motion(model: BodyModel, samples: SampleModel, times: np.ndarray, q:
     """
     qf, qdf, qddf = full_state(model, q, qd, qdd)
     share = share_ground_reaction(model, qf, qdf, qddf, samples.feet, contact=contact,
-                                  floor=samples.floor, tolerance=samples.tolerance)
+                                  floor=samples.floor, tolerance=samples.tolerance,
+                                  about="zmp" if samples.zmp_sharing else "com")
     st, S, zmp, sole = motion_stability(samples, times, qf, qdf, qddf, contact)
     out = samples.evaluate(qf, qdf, qddf, contact, muscles=False)
     polygon = support_polygon(out.sole, out.sole_down, samples.up, samples.floor)
