@@ -97,8 +97,7 @@ def test_normal_ranges_narrow_the_models_wide_ones(body):
     assert np.allclose(np.degrees(lo), [-50.0, -30.0,
                                         np.degrees(body.coordinates[joints[2]].range[0]),
                                         -35.0])
-    assert np.allclose(np.degrees(hi), [np.degrees(body.coordinates[joints[0]].range[1]),
-                                        120.0,
+    assert np.allclose(np.degrees(hi), [30.0, 120.0,
                                         np.degrees(body.coordinates[joints[2]].range[1]),
                                         35.0])
     # the joint-range penalty charges the swing foot hanging at -80 deg, not at -40 deg

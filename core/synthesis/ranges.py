@@ -15,7 +15,7 @@ coordinate                AAOS normal range                        range, deg
 ``hip_flexion``           flexion 120, extension 30                -30 to 120
 ``hip_adduction``         adduction 30, abduction 45               -45 to 30
 ``hip_rotation``          internal 45, external 45                 -45 to 45
-``ankle_angle``           plantar flexion 50                       -50 to the model's
+``ankle_angle``           dorsiflexion 20-30, plantar flexion 50   -50 to 30 (see below)
 ``lumbar_extension``      thoracolumbar extension 25, flexion 80   -80 to 25
 ``lumbar_bending``        lateral flexion 35 each side             -35 to 35
 ``lumbar_rotation``       rotation 45 each side                    -45 to 45
@@ -23,12 +23,14 @@ coordinate                AAOS normal range                        range, deg
 
 Without them, minimum muscle action lets the swing foot hang at the ankle's +-90 degree
 limit (measured on the gait example: -82 degrees, where no muscle of the model resists).
-The knee keeps the model's range (AAOS gives flexion only), and so does the ankle's
-dorsiflexion: AAOS's 20 degrees are measured unloaded, and a loaded ankle goes further (a
-body leaning over its stance foot to keep its ZMP inside needed more on the kick-like
-test motion of ``tests/test_synthesis_stability.py``, which a 20 degree limit made
-unstable at 9 of 61 frames). Each range is intersected with the model's, and widened by
-the caller to include the given boundary postures.
+The knee keeps the model's range (AAOS gives flexion only). The ankle's dorsiflexion
+stops at 30 degrees, the upper end of Kapandji's 20-30 (*The Physiology of the Joints*,
+vol. 2) rather than AAOS's 20, which is measured unloaded: a body leaning over its stance
+foot to keep its ZMP inside needed more than 20 on the kick-like test motion of
+``tests/test_synthesis_stability.py`` (a 20 degree limit left its ZMP out at 9 of 61
+frames), and with no limit minimum muscle action crouched over a stance ankle
+dorsiflexed 41 degrees (the gait example). Each range is intersected with the model's,
+and widened by the caller to include the given boundary postures.
 """
 
 from __future__ import annotations
@@ -44,7 +46,7 @@ NORMAL_RANGES_DEG = {
     "hip_flexion": (-30.0, 120.0),
     "hip_adduction": (-45.0, 30.0),
     "hip_rotation": (-45.0, 45.0),
-    "ankle_angle": (-50.0, np.inf),  # dorsiflexion: see the module docstring
+    "ankle_angle": (-50.0, 30.0),  # dorsiflexion: see the module docstring
     "lumbar_extension": (-80.0, 25.0),
     "lumbar_bending": (-35.0, 35.0),
     "lumbar_rotation": (-45.0, 45.0),
