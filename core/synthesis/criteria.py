@@ -314,6 +314,15 @@ class SampleModel:
             use[:, cols] = np.where(sub.any(axis=1, keepdims=True), sub, True)
         return use
 
+    def contact_centroids(self, sole: np.ndarray) -> np.ndarray:
+        """Each foot's centroid of its sole points (F, P, 3) weighted by
+        :meth:`centroid_weights`, m, shape (F, n_f, 3)."""
+        owner = self._owner
+        use = self.centroid_weights(sole @ self.up)
+        return np.stack([(sole[:, owner == k] * use[:, owner == k, None]).sum(axis=1)
+                         / use[:, owner == k].sum(axis=1, keepdims=True)
+                         for k in range(len(self.feet))], axis=1)
+
     def load_jacobians(self, q: np.ndarray) -> np.ndarray:
         """Spatial Jacobians of the feet's load bodies, shape (F, n_f, 6, n)."""
         return body_jacobians(self.model, q, bodies=[f.load_body for f in self.feet])
@@ -345,20 +354,15 @@ class SampleModel:
         h = sole @ self.up
         near = h < self.floor + self.tolerance
         nf = len(self.feet)
-        dist = np.zeros((q.shape[0], nf))
-        centroids = np.zeros((q.shape[0], nf, 3))
-        use_all = self.centroid_weights(h)
-        centre = center_of_pressure(root, self.up, self.floor)[0]
-        centre = np.where(np.isfinite(centre), centre, com)
-        for k in range(nf):
-            cols = owner == k
-            use = use_all[:, cols]
-            centroid = (sole[:, cols] * use[..., None]).sum(axis=1) / use.sum(axis=1,
-                                                                            keepdims=True)
-            centroids[:, k] = centroid
-            rel = centroid - (centre if self.zmp_sharing else com)
-            rel -= (rel @ self.up)[:, None] * self.up
-            dist[:, k] = np.linalg.norm(rel, axis=1)
+        centroids = self.contact_centroids(sole)
+        if self.zmp_sharing:
+            centre = center_of_pressure(root, self.up, self.floor)[0]
+            centre = np.where(np.isfinite(centre), centre, com)
+        else:
+            centre = com
+        rel = centroids - centre[:, None, :]
+        rel -= (rel @ self.up)[..., None] * self.up
+        dist = np.linalg.norm(rel, axis=2)
         inv = np.where(contact, 1.0 / np.maximum(dist, 1e-9), 0.0)
         total_inv = inv.sum(axis=1, keepdims=True)
         weights = np.where(total_inv > 0, inv / np.where(total_inv > 0, total_inv, 1.0), 0.0)
@@ -489,13 +493,10 @@ class SampleModel:
             return None
         X = body_transforms(self.model, q)
         o = X[..., :3, 3]
-        bodies, offsets, owner, _, _ = self._points()
+        bodies, offsets, _, _, _ = self._points()
         sole = np.einsum("fkij,kj->fki", X[:, bodies, :3, :3], offsets) + o[:, bodies]
-        use = self.centroid_weights(sole @ self.up)
-        centroids = np.stack([(sole[:, owner == k] * use[:, owner == k, None]).sum(axis=1)
-                              / use[:, owner == k].sum(axis=1, keepdims=True)
-                              for k in range(len(self.feet))], axis=1)
-        cols = self.internal_wrench_columns(self.load_jacobians(q), o, centroids, contact)
+        cols = self.internal_wrench_columns(self.load_jacobians(q), o,
+                                            self.contact_centroids(sole), contact)
         cols[:, ~self.actuated] = 0.0
         names = tuple(f"internal_{a}" for a in ("force_1", "force_2", "moment_x",
                                                 "moment_y", "moment_z"))
