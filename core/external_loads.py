@@ -393,7 +393,7 @@ def share_ground_reaction(
     contact: np.ndarray | None = None,
     floor: float | None = None,
     tolerance: float = 0.03,
-    about: str = "zmp",
+    about: str = "com",
 ) -> SharedGroundReaction:
     """The paper's distribution of the ground reaction between the feet (section 3.5).
 
@@ -402,16 +402,16 @@ def share_ground_reaction(
     ``w_i = (1 / d_i) / sum_j (1 / d_j)`` where ``d_i`` is the horizontal distance from
     "the position where the body's center of gravity is projected to the ground" to the
     centroid of that foot's points in contact (for two feet, ``w_r = d_l / (d_r + d_l)``).
-    That position is taken (``about="zmp"``, the default) as the centre of mass projected
-    along the reaction it needs -- the ZMP, the point where the reaction's line of action
-    meets the floor -- which for a body at rest is its vertical projection
-    (``about="com"``) and, moving, is where the load is: a foot about to leave the
-    ground while the ZMP has moved onto the other foot gets nearly nothing, so the load
-    does not jump when it leaves (measured on the captured walk of ``gait2354_walk``:
-    the trailing foot's share 0.1 s before it leaves, 41 % about the centre of mass, 14 %
-    about the ZMP). Force and moment are shared alike, so each foot's share is ``w_i``
-    times the total wrench: the force ``w_i f`` acting at the ZMP plus ``w_i`` of its free
-    moment. A foot at the projection itself takes all.
+    That position is the centre of mass's vertical projection (``about="com"``, the
+    default, the paper's), or (``about="zmp"``) the centre of mass projected along the
+    reaction it needs -- the ZMP, where the reaction's line of action meets the floor --
+    the same for a body at rest and, moving, nearer where the load is: a foot about to
+    leave the ground while the ZMP has moved onto the other foot gets nearly nothing
+    (measured on the captured walk of ``gait2354_walk``: the trailing foot's share 0.1 s
+    before it leaves, 41 % about the centre of mass, 14 % about the ZMP). Force and moment
+    are shared alike, so each foot's share is ``w_i`` times the total wrench: the force
+    ``w_i f`` acting at the ZMP plus ``w_i`` of its free moment. A foot at the projection
+    itself takes all.
 
     Parameters
     ----------

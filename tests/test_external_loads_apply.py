@@ -226,8 +226,8 @@ def test_contact_far_from_any_foot_is_left_unassigned(walk):
 @pytest.mark.reference
 def test_double_support_sharing_follows_the_papers_rule(walk):
     """Section 3.5: the needed wrench is shared in inverse proportion to each foot's
-    distance from the centre of gravity's projection: along the reaction (the ZMP, by
-    default) or vertically (``about="com"``). Checked: shares sum to the needed wrench
+    distance from the centre of gravity's projection: vertically (the default) or along
+    the reaction (the ZMP, ``about="zmp"``). Checked: shares sum to the needed wrench
     (1e-9 relative), two-foot weights are d_l / (d_r + d_l), pelvis residual vanishes in
     contact (1e-6 of body weight), single support takes all."""
     model, kin, _ = walk
@@ -243,8 +243,8 @@ def test_double_support_sharing_follows_the_papers_rule(walk):
     com = center_of_mass(model, q)
     floor = (pos @ up).min()  # foot_contact's default: the lowest point of the capture
     zmp, _ = center_of_pressure(need, up, floor)
-    about_com = share_ground_reaction(model, q, qd, qdd, contact=both, about="com")
-    for centre, result in ((zmp, shared), (com, about_com)):
+    about_zmp = share_ground_reaction(model, q, qd, qdd, contact=both, about="zmp")
+    for centre, result in ((com, shared), (zmp, about_zmp)):
         d = []
         for k in range(2):  # distance from the projection to the centroid of low points
             pts = pos[:, owner == k]
@@ -254,7 +254,7 @@ def test_double_support_sharing_follows_the_papers_rule(walk):
             rel = c - centre
             d.append(np.linalg.norm(rel - (rel @ up)[:, None] * up, axis=1))
         assert np.allclose(result.weights[:, 0], d[1] / (d[0] + d[1]), atol=1e-12)
-    assert not np.allclose(shared.weights, about_com.weights, atol=0.05)
+    assert not np.allclose(shared.weights, about_zmp.weights, atol=0.05)
     weight = model.mass * 9.80665
     pelvis = [model.coordinate_index(c) for c in ("pelvis_tx", "pelvis_ty", "pelvis_tz")]
     assert np.abs(shared.tau[:, pelvis]).max() < 1e-6 * weight

@@ -14,9 +14,10 @@ most, under each rule:
   itself); what does not add up shared by ``w_k``;
 - ``muscles``: the ``paper`` split plus the internal wrench between the feet that the
   muscle-force problem chooses
-  (:meth:`musclemotion.core.synthesis.criteria.SampleModel.internal_wrench_columns`);
+  (:meth:`musclemotion.core.synthesis.criteria.SampleModel.internal_wrench_columns`; what
+  the synthesis uses);
 - ``muscles-zmp``: the same with the distances measured from the ZMP, the centre of
-  gravity projected along the reaction (what the synthesis uses).
+  gravity projected along the reaction (``SampleModel(zmp_sharing=True)``).
 
 The motions: the captured half cycle of ``gait2354_walk`` carried onto the adult body (as
 ``examples/gait.py``), and the squat of ``examples/squat.py`` synthesised under minimum

@@ -203,16 +203,17 @@ class SampleModel:
     internal_wrench : bool
         The muscle-force problem chooses the feet's internal wrench in double support
         (:meth:`internal_wrench_columns`).
-    zmp_sharing : bool, optional
+    zmp_sharing : bool
         Measure the double-support fractions' distances from the ZMP (``about="zmp"`` of
-        :func:`~musclemotion.core.external_loads.share_ground_reaction`) rather than from
-        the centre of mass's vertical projection. Default: for the muscle criteria, whose
-        muscles also choose the internal wrench. The torque criteria keep the vertical
-        projection: priced by the torques alone, fractions that follow the ZMP reward a
-        ZMP kept between the feet in double support (two legs sharing a load cost half of
-        one leg carrying it), against the shift onto the stance foot before a foot-off
-        (measured on the kick-like motion of ``tests/test_synthesis_stability.py`` under
-        minimum torque: the stabilisation then left the ZMP out at 8 of 61 frames).
+        :func:`~musclemotion.core.external_loads.share_ground_reaction`) rather than, as
+        the paper, from the centre of mass's vertical projection (the default). Measured
+        2026-12-23: from the ZMP the captured walk prices 6.3 s instead of 31.4 s and the
+        adult gait's pelvis rises +1.3 cm instead of +0.35 cm, but the fractions then
+        reward a ZMP kept between the feet before a foot-off (two legs sharing a load
+        cost less than one carrying it), against the shift onto the stance foot: the
+        kick's ZMP ended out at 1 of 26 samples (the benchmark's settings) and the
+        kick-like motion of ``tests/test_synthesis_stability.py`` under minimum torque at
+        8 of 61 frames.
     penalty_floor : float, optional
         Height below which a sole point costs the floor penalty, m, where lower than
         ``floor``: a capture's fitted toe may stand below its force plates' surface, and a
@@ -226,7 +227,7 @@ class SampleModel:
                  contact_bodies: tuple[int, ...] | None = None,
                  smooth_sharing: bool = True,
                  internal_wrench: bool = True,
-                 zmp_sharing: bool | None = None,
+                 zmp_sharing: bool = False,
                  boundary_postures: tuple[np.ndarray, ...] = (),
                  penalty_floor: float | None = None) -> None:
         if criterion not in CRITERIA:
@@ -258,7 +259,7 @@ class SampleModel:
         self.smooth_sharing = bool(smooth_sharing)
         self.internal_wrench = bool(internal_wrench) and len(feet) == 2
         self.uses_muscles = criterion in MUSCLE_CRITERIA
-        self.zmp_sharing = self.uses_muscles if zmp_sharing is None else bool(zmp_sharing)
+        self.zmp_sharing = bool(zmp_sharing)
         self.reserves = np.zeros(0, dtype=int)
         self.muscle_params = None
         self.actuated = np.zeros(model.n_coordinates, dtype=bool)
