@@ -444,10 +444,12 @@ class SampleModel:
         moment pair; neither changes the whole reaction, its ZMP or the feet's vertical
         loads. The muscle-force problem chooses them with the forces
         (:func:`.forces.smooth_forces`' free unknowns), each costing ``(f / F_u)^2`` and
-        ``(m / M_u)^2`` with ``F_u`` a tenth of body weight and ``M_u`` that times 0.1 m
-        (a tenth of body weight moved 10 cm on a foot), about what one muscle at full
-        activation costs -- our choice, standing in for the friction and centre of pressure
-        limits: the muscles, not a fixed rule, decide how the legs share the load. A force
+        ``(m / M_u)^2`` with ``F_u`` half of body weight and ``M_u`` half of body weight
+        times 0.2 m (half the weight moved 20 cm on a foot): a unit costs what one muscle
+        at full activation costs -- our choice, standing in for the friction and centre of
+        pressure limits (with a tenth of body weight and 1 cm, the captured walk's double
+        support cost 124 s, nearly the fixed split's 144 s; with these, 31 s): the
+        muscles, not a fixed rule, decide how the legs share the load. A force
         pair lets a wide stance's legs push apart along themselves; a moment pair moves
         each foot's centre of pressure from the ZMP onto its own sole.
 
