@@ -447,7 +447,7 @@ class SampleModel:
         ``(m / M_u)^2`` with ``F_u`` half of body weight and ``M_u`` half of body weight
         times 0.2 m (half the weight moved 20 cm on a foot): a unit costs what one muscle
         at full activation costs -- our choice, standing in for the friction and centre of
-        pressure limits (with a tenth of body weight and 1 cm, the captured walk's double
+        pressure limits (with a tenth of body weight and that over 10 cm, the walk's double
         support cost 124 s, nearly the fixed split's 144 s; with these, 31 s): the
         muscles, not a fixed rule, decide how the legs share the load. A force
         pair lets a wide stance's legs push apart along themselves; a moment pair moves
