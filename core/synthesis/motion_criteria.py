@@ -13,8 +13,10 @@ without its normalisation. On the optimiser's grid motion
 :attr:`~.result.SynthesisResult.criterion_value` (tested to 1e-6).
 
 The torques are those the motion needs with the ground reaction shared between the feet
-down by the paper's rule, for the real motion too (not the measured plate forces): both
-motions are priced by one rule, so the ratio compares the motions, not the rules.
+down by the paper's rule (the muscle criteria's muscles choosing the feet's internal
+wrench, :meth:`.criteria.SampleModel.internal_wrench_columns`), for the real motion too
+(not the measured plate forces): both motions are priced by one rule, so the ratio
+compares the motions, not the rules.
 
 Which feet are down at each frame of a captured motion follows from the contact events
 between the two times (the capture's, the plates' or typed, :mod:`.boundary`) and the
