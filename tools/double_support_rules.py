@@ -72,11 +72,7 @@ def price(model, feet, floor, times, q, qd, qdd, contact) -> dict:
     sm = SampleModel(model, feet, floor, "muscle-action", q_reference=q[0],
                      internal_wrench=False, zmp_sharing=False)
     out = sm.evaluate(q, qd, qdd, contact, muscles=False)
-    bodies, _, owner, _, _ = sm._points()
-    use = sm.centroid_weights(out.sole @ sm.up)
-    centroids = np.stack([(out.sole[:, owner == k] * use[:, owner == k, None]).sum(1)
-                          / use[:, owner == k].sum(1, keepdims=True)
-                          for k in range(len(feet))], axis=1)
+    centroids = sm.contact_centroids(out.sole)
     need = out.foot_wrench.sum(axis=1)
     J = sm.load_jacobians(q)
     from musclemotion.core.kinematics import body_transforms
@@ -157,6 +153,13 @@ def synthesised_squat():
 
 
 def main() -> int:
+    from paper_common import reference_folder
+
+    try:
+        reference_folder()
+    except FileNotFoundError as error:
+        print(f"double_support_rules: {error}", file=sys.stderr)
+        return 2
     for label, motion in (("captured walk, gait2354 half cycle", captured_walk),
                           ("synthesised squat (small settings)", synthesised_squat)):
         priced = price(*motion())

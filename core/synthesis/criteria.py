@@ -4,8 +4,8 @@ At every time sample the motion's state gives (:class:`SampleModel`):
 
 - joint torques by Newton-Euler inverse dynamics with the ground reaction the motion needs
   given to the feet on the ground -- all of it to the support foot, shared between the feet
-  in double support in inverse proportion to their distances from the centre of gravity's
-  projection along that reaction, the ZMP (the paper's section 3.5, the rule of
+  in double support in inverse proportion to their distances from the centre of mass's
+  projection (the paper's section 3.5; from the ZMP with ``zmp_sharing``; the rule of
   :func:`~musclemotion.core.external_loads.share_ground_reaction`, computed here from one
   Newton-Euler pass: its root wrench is the reaction needed, its body poses give the
   centre of mass and the soles, and the shares act through the load bodies' Jacobians,
@@ -241,6 +241,10 @@ class SampleModel:
         self.tolerance = float(tolerance)
         self.penalties = penalties or PenaltyWeights()
         self.up = up_vector(model)
+        # two horizontal unit axes (the ground axes least along up), for the internal wrench
+        flat = np.eye(3) - np.outer(np.eye(3) @ self.up, self.up)
+        flat = flat[np.argsort(-np.linalg.norm(flat, axis=1))[:2]]
+        self._horizontal = flat / np.linalg.norm(flat, axis=1, keepdims=True)
         roots = set(root_coordinates(model))
         self.joints = np.array([c for c in free_coordinates(model) if c not in roots],
                                dtype=int)
@@ -457,28 +461,19 @@ class SampleModel:
         x, y and z, in ground; zero where a foot is up.
         """
         F = J.shape[0]
-        n = J.shape[-1]
         weight = self.model.mass * float(np.linalg.norm(self.model.gravity))
-        f_unit, m_unit = 0.5 * weight, 0.1 * weight
-        axes = np.eye(3)
-        horizontal = [a - (a @ self.up) * self.up for a in axes]
-        horizontal = sorted(horizontal, key=lambda a: -np.linalg.norm(a))[:2]
-        horizontal = [a / np.linalg.norm(a) for a in horizontal]
-        cols = np.zeros((F, n, 5))
+        unit = np.zeros((5, 6))  # [moment about the origin; force] per unit of each column
+        unit[:2, 3:] = 0.5 * weight * self._horizontal
+        unit[2:, :3] = 0.1 * weight * np.eye(3)
+        cols = np.zeros((F, J.shape[-1], 5))
         both = contact.all(axis=1)
-        for j in range(5):
-            for k, sign in ((0, 1.0), (1, -1.0)):
-                body = self.feet[k].load_body
-                if j < 2:
-                    f = np.broadcast_to(sign * f_unit * horizontal[j], (F, 3))
-                    n_world = np.cross(centroids[:, k], f)
-                else:
-                    f = np.zeros((F, 3))
-                    n_world = np.broadcast_to(sign * m_unit * axes[j - 2], (F, 3))
-                n_origin = n_world - np.cross(o[:, body], f)
-                # the muscles supply what the wrench on the foot takes off: + J' w
-                cols[:, :, j] += (np.einsum("fin,fi->fn", J[:, k, :3], n_origin)
-                                  + np.einsum("fin,fi->fn", J[:, k, 3:], f))
+        for k, sign in ((0, 1.0), (1, -1.0)):
+            w = sign * np.broadcast_to(unit, (F, 5, 6)).copy()
+            w[:, :2, :3] = np.cross(centroids[:, k, None, :], w[:, :2, 3:])
+            n_origin = w[..., :3] - np.cross(o[:, self.feet[k].load_body, None, :], w[..., 3:])
+            # the muscles supply what the wrench on the foot takes off: + J' w
+            cols += (np.einsum("fin,fji->fnj", J[:, k, :3], n_origin)
+                     + np.einsum("fin,fji->fnj", J[:, k, 3:], w[..., 3:]))
         return np.where(both[:, None, None], cols, 0.0)
 
     def internal_wrench_actuators(self, q: np.ndarray, contact: np.ndarray):
