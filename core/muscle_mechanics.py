@@ -906,3 +906,76 @@ def activation_from_force(mp: MuscleParameters, tendon_force, mt_length, mt_velo
         a = np.where(capacity > _SIGNIFICANT, a, np.inf)
         out[..., cols] = np.where(t > _FORCE_EPS, a, 0.0)
     return out, fib
+
+
+#: The most a fibre makes at full activation, in f0: the eccentric plateau F_len of the
+#: force-velocity curve (1.8: Thelen 2003, J Biomech Eng 125:70-77, FMaxLen; the built-in
+#: Hill muscles use the same, :mod:`.builtin_model.hill`).
+STRETCH_LIMIT = 1.8
+#: Width of the smooth transition above :data:`STRETCH_LIMIT`, in f0.
+STRETCH_SOFTNESS = 0.5
+
+
+def stretch_force(mp: MuscleParameters, tendon_force) -> np.ndarray:
+    """The tendon force that sets the tendon's stretch in :func:`smooth_activation`, N.
+
+    ``f`` up to ``STRETCH_LIMIT f0``; above, ``L f0 + d f0 tanh((f - L f0) / (d f0))``
+    (``L`` :data:`STRETCH_LIMIT`, ``d`` :data:`STRETCH_SOFTNESS`), which meets ``f``
+    with equal first and second derivatives and levels off at ``(L + d) f0``. A tendon
+    force above what the fibres can make at full activation is a demand the muscle
+    cannot meet: stretching the tendon further through its curve (strains beyond
+    those measured, where real tendons fail) would shorten the fibre, lower ``f_l`` and
+    make the excess look many times larger than it is.
+
+    Parameters
+    ----------
+    mp : MuscleParameters
+    tendon_force : array_like, (F, M)
+        N.
+
+    Returns
+    -------
+    ndarray, shape (F, M)
+    """
+    ft = np.asarray(tendon_force, dtype=float)
+    f0 = mp.max_isometric_force
+    knee, soft = STRETCH_LIMIT * f0, STRETCH_SOFTNESS * f0
+    over = np.clip(ft - knee, 0.0, None)
+    return np.where(ft > knee, knee + soft * np.tanh(over / soft), ft)
+
+
+def smooth_activation(mp: MuscleParameters, tendon_force, mt_length, mt_velocity=0.0, *,
+                      floor: float = 1e-3) -> np.ndarray:
+    """Activations from tendon forces, smooth everywhere, for an optimiser's criterion.
+
+    :func:`activation_from_force` gives ``a = t / c`` with ``t = f_T / (f0 cos alpha) -
+    f_pe - beta v_N`` the active force the fibres must make (in f0) and ``c = f_l f_v``
+    what full activation makes, infinite where ``c`` vanishes. Here ``a = max(t, 0) /
+    (c + floor)``: the same to 0.1 % where ``c`` is above 0.5 (for ``floor`` 1e-3), large
+    but finite and smooth where it is not (for Thelen's muscles, whose ``f_v`` depends on
+    ``a``, with ``c`` at full activation). The tendon is stretched by
+    :func:`stretch_force`, so a force beyond what the muscle can make raises ``a`` in
+    proportion (the same as :func:`activation_from_force` below ``STRETCH_LIMIT f0``).
+
+    Parameters
+    ----------
+    mp : MuscleParameters
+    tendon_force, mt_length, mt_velocity : array_like, (F, M)
+        N, m, m/s.
+    floor : float
+        Added to ``c``.
+
+    Returns
+    -------
+    ndarray, shape (F, M)
+        Never negative.
+    """
+    ft, lmt, vmt = _full(mp, tendon_force, mt_length, mt_velocity)
+    fib = compliant_fibers(mp, stretch_force(mp, ft), lmt, vmt)
+    fl, _ = active_force_length(mp, fib.norm_length)
+    fv, _ = force_velocity(mp, fib.norm_velocity, 1.0)
+    fpe, _ = passive_force_length(mp, fib.norm_length)
+    cos = np.maximum(fib.cos_pennation, 1e-6)
+    target = (ft / (mp.max_isometric_force * cos) - fpe
+              - mp.fiber_damping * fib.norm_velocity)
+    return np.clip(target, 0.0, None) / (np.clip(fl * fv, 0.0, None) + floor)

@@ -465,3 +465,38 @@ def test_millard_gait2392_against_opensim(osim, reference):
             fibre = np.array([osim.Millard2012EquilibriumMuscle.safeDownCast(
                 muscles.get(j)).getFiberLength(state) for j in range(len(names))])
             np.testing.assert_allclose(eq.fibers.length[0], fibre, atol=1e-6)
+
+
+def test_smooth_activation_below_the_stretch_limit_is_the_hill_inverse():
+    """Up to what full activation can make, smooth_activation is activation_from_force
+    with the capacity floor (to 0.5 %; Thelen's f_v, which depends on the activation, is
+    taken at full activation there, so Thelen's muscles are left out)."""
+    mp = _params(*ALL[1:])
+    rng = np.random.default_rng(7)
+    lmt = rng.uniform(0.29, 0.33, (30, 3))
+    vmt = rng.uniform(-0.2, 0.2, (30, 3))
+    a = rng.uniform(0.05, 1.0, (30, 3))
+    force = mm.fiber_equilibrium(mp, lmt, a, vmt).tendon_force
+    assert np.all(force < mm.STRETCH_LIMIT * F0)
+    exact, _ = mm.activation_from_force(mp, force, lmt, vmt)
+    smooth = mm.smooth_activation(mp, force, lmt, vmt)
+    np.testing.assert_allclose(smooth, exact, rtol=5e-3)
+
+
+def test_smooth_activation_grows_in_proportion_beyond_the_muscle():
+    """Beyond STRETCH_LIMIT f0 the tendon stops stretching: doubling an impossible force
+    about doubles the activation, where the tendon curve extrapolated would shorten the
+    fibre and multiply it; the stretch force is C2 at the limit (finite differences)."""
+    mp = _params(_muscle(mm.HILL3E))
+    lmt = np.full((1, 1), 0.31)
+    a4 = mm.smooth_activation(mp, np.full((1, 1), 4 * F0), lmt)
+    a8 = mm.smooth_activation(mp, np.full((1, 1), 8 * F0), lmt)
+    assert 1.8 < (a8 / a4).item() < 2.2
+    knee = mm.STRETCH_LIMIT * F0
+    h = 1e-3 * F0
+    f = np.array([[knee - h, knee, knee + h]])
+    s = mm.stretch_force(mp, f)
+    assert abs((s[0, 2] - s[0, 0]) / (2 * h) - 1.0) < 1e-6
+    assert abs((s[0, 2] - 2 * s[0, 1] + s[0, 0]) / h**2) < 1e-5  # O(h / d^2), no kink
+    assert mm.stretch_force(mp, np.full((1, 1), 100 * F0)).item() <= (
+        mm.STRETCH_LIMIT + mm.STRETCH_SOFTNESS) * F0
