@@ -54,6 +54,7 @@ __all__ = [
     "load_wrenches",
     "body_wrenches",
     "plate_wrenches",
+    "plates_floor_height",
     "resample",
     "assign_plates_to_feet",
     "share_ground_reaction",
@@ -238,6 +239,38 @@ def plate_wrenches(plates: tuple[ForcePlate, ...], times: np.ndarray) -> np.ndar
         inside = (times >= t[0]) & (times <= t[-1])
         out[inside, k] = resample(t, w, times[inside])
     return out
+
+
+def plates_floor_height(plates: tuple[ForcePlate, ...], up: np.ndarray) -> float | None:
+    """Height of the force plates' surface along ``up``, m: the floor a capture stands on.
+
+    The median of the plates' corners' heights where every plate gives its corners (as
+    the analysis takes its ground height, ``pipeline._ground_height``); otherwise -- the
+    plates of an OpenSim GRF file, which has no corners -- the median height of the
+    centres of pressure where a plate is loaded, which lie on its surface (OpenSim's
+    gait2354 walk: -0.0075 m, while a fitted toe pushing off sits 2 cm lower).
+
+    Parameters
+    ----------
+    plates : tuple of ForcePlate
+        In the model's frame (:func:`.axes.convert_capture`).
+    up : ndarray, shape (3,)
+
+    Returns
+    -------
+    float or None
+        None without plates, or where no plate gives corners or a centre of pressure.
+    """
+    up = np.asarray(up, dtype=float)
+    if not plates:
+        return None
+    corners = np.concatenate([np.asarray(p.corners, dtype=float).reshape(-1, 3)
+                              for p in plates])
+    if corners.size and np.isfinite(corners).all():
+        return float(np.median(corners @ up))
+    cop = np.concatenate([np.asarray(p.cop, dtype=float).reshape(-1, 3) for p in plates])
+    heights = cop[np.isfinite(cop).all(axis=1)] @ up
+    return float(np.median(heights)) if heights.size else None
 
 
 # --------------------------------------------------------------------------- plates -> feet
