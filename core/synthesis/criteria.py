@@ -85,7 +85,7 @@ from ..model import BodyModel
 from ..muscle_geometry import muscle_geometry
 from ..synthesis_names import CRITERIA, DEFAULT_CRITERION
 from ..zmp import Foot, center_of_pressure, up_vector
-from .forces import smooth_forces
+from .forces import linearised_forces, smooth_forces
 from .phases import free_coordinates, root_coordinates
 from .ranges import normal_ranges
 
@@ -398,7 +398,7 @@ class SampleModel:
         if self.uses_muscles if muscles is None else muscles:
             free = None
             if self.internal_wrench and contact.all(axis=1).any():
-                free = self.internal_wrench_columns(J, o, centroids, contact)
+                free = self._internal_wrench(J, o, centroids, contact, q, copies)
             out.muscles = self.muscle_state(q, qd, tau, copies, free)
         return out
 
@@ -476,6 +476,21 @@ class SampleModel:
                      + np.einsum("fin,fji->fnj", J[:, k, 3:], w[..., 3:]))
         return np.where(both[:, None, None], cols, 0.0)
 
+    def _internal_wrench(self, J, o, centroids, contact, q, copies) -> np.ndarray:
+        """:meth:`internal_wrench_columns`, computed once for a base row and the copies
+        (see :meth:`muscle_state`) in its posture (a perturbed rate or acceleration)."""
+        if copies is None:
+            return self.internal_wrench_columns(J, o, centroids, contact)
+        base_of, is_base = copies
+        same = (~is_base & (q == q[base_of]).all(axis=1)
+                & (contact == contact[base_of]).all(axis=1))
+        own = np.flatnonzero(~same)
+        cols = np.empty((q.shape[0], J.shape[-1], 5))
+        cols[own] = self.internal_wrench_columns(J[own], o[own], centroids[own], contact[own])
+        shared = np.flatnonzero(same)
+        cols[shared] = cols[base_of[shared]]
+        return cols
+
     def internal_wrench_actuators(self, q: np.ndarray, contact: np.ndarray):
         """The internal wrench of :meth:`internal_wrench_columns` at the postures ``q``
         (F, n) as actuators for :func:`musclemotion.core.static_opt.muscle_forces`, on
@@ -515,8 +530,9 @@ class SampleModel:
             muscle geometry is the base row's except for the muscles crossing a
             coordinate whose value differs, their passive forces the base's to first order
             in the length change (``f_pass + k dL``, ``k`` by a forward difference at the
-            base), and their contractile forces the exact solution on the base row's
-            active set -- all exact to first order in the perturbation, so the
+            base), and their contractile forces one Newton step of the force problem's
+            dual from the base row's solution (:func:`.forces.linearised_forces`) --
+            all exact to first order in the perturbation, so the
             differences are the derivatives. Rows of one geometry (a base row and its
             copies whose geometry is the base's) share their lengths, moment arms and
             passive forces: those are computed once per geometry.
@@ -554,11 +570,11 @@ class SampleModel:
             b = tau[:, rows_c] - bp_g[gi]
             z = np.empty((q.shape[0], len(cols)))
             fr = None if free is None else free[:, rows_c]
-            z[B], lam = smooth_forces(A_g[:B.size], b[B],
-                                      free=None if fr is None else fr[B])
-            if C.size:
-                z[C], _ = smooth_forces(A_g, b[C], lam[bi[C]], rows=gi[C],
-                                        free=None if fr is None else fr[C])
+            z[B], lam, H = smooth_forces(A_g[:B.size], b[B],
+                                         free=None if fr is None else fr[B], hessian=True)
+            if C.size:  # one Newton step from the base row's solution: exact to first order
+                z[C] = linearised_forces(A_g, b[C], lam[bi[C]], H[bi[C]], rows=gi[C],
+                                         free=None if fr is None else fr[C])
             L, R, passive = L_all[gi], R_all[gi], passive_g[gi]
         active = z > 0.0
         force = passive + z * cols

@@ -22,6 +22,12 @@ one or two steps), to a gradient of 1e-13.
 The forces differ from the bounded quadratic programme's (:mod:`musclemotion.core.
 static_opt`, used for the analysis of the result) by less than ``sqrt(mu)`` in ``z`` for
 every muscle (tested).
+
+For the perturbed copies of the finite differences (:mod:`.gradient`),
+:func:`linearised_forces` takes one Newton step from the unperturbed solution with its
+dual Hessian (:func:`smooth_forces` ``hessian=True``) instead of solving each copy afresh:
+the error is second order in the perturbation, as the forward difference's own, so the
+differences are the same derivatives.
 """
 
 from __future__ import annotations
@@ -30,10 +36,14 @@ import numpy as np
 
 from ..static_opt import SLACK_WEIGHT
 
-__all__ = ["BARRIER", "smooth_forces"]
+__all__ = ["BARRIER", "LINEAR_TOLERANCE", "linearised_forces", "smooth_forces"]
 
 BARRIER = 1e-5
 _TOL = 1e-13
+#: :func:`linearised_forces` solves a problem afresh where its Newton step leaves a dual
+#: gradient above this (relative, as ``_TOL``; a step from a problem perturbed by ``d``
+#: leaves ``O(d^2)``, about 1e-12 for the finite differences' copies).
+LINEAR_TOLERANCE = 1e-9
 _MAX_ITER = 50
 
 
@@ -47,23 +57,28 @@ def _inner(y: np.ndarray, mu: float) -> tuple[np.ndarray, np.ndarray]:
     return z, dz
 
 
-def _dual(lam, A, b, mu, w, free=None):
+def _dual(lam, A, b, mu, w, free=None, value: bool = True):
+    """The dual's value (F,) (None without ``value``), gradient (F, m), and ``z``, ``dz/dy``
+    (F, p) at the multipliers ``lam`` (F, m)."""
     y = np.matmul(lam[:, None, :], A)[:, 0]
     z, dz = _inner(y, mu)
-    value = (np.sum(z * z - mu * np.log(z) - y * z, axis=1) + np.sum(lam * b, axis=1)
+    v = None
+    if value:
+        v = (np.sum(z * z - mu * np.log(z) - y * z, axis=1) + np.sum(lam * b, axis=1)
              - np.sum(lam * lam, axis=1) / (4.0 * w))
     grad = b - np.matmul(A, z[..., None])[..., 0] - lam / (2.0 * w)
     if free is not None:  # min v^2 - y_v v at v = y_v / 2
         yv = np.matmul(lam[:, None, :], free)[:, 0]
-        value = value - np.sum(yv * yv, axis=1) / 4.0
+        if value:
+            v = v - np.sum(yv * yv, axis=1) / 4.0
         grad = grad - np.matmul(free, yv[..., None])[..., 0] / 2.0
-    return value, grad, z, dz
+    return v, grad, z, dz
 
 
 def smooth_forces(A: np.ndarray, b: np.ndarray, multipliers: np.ndarray | None = None, *,
                   mu: float = BARRIER, slack_weight: float = SLACK_WEIGHT,
                   rows: np.ndarray | None = None,
-                  free: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                  free: np.ndarray | None = None, hessian: bool = False) -> tuple:
     """Solve the barrier-smoothed force problem for every sample.
 
     With ``free`` the problem has unbounded unknowns ``v`` besides the forces, costing
@@ -86,6 +101,8 @@ def smooth_forces(A: np.ndarray, b: np.ndarray, multipliers: np.ndarray | None =
     free : ndarray, shape (F, m, r), optional
         Each sample's columns of the free unknowns (in the units of ``A``'s rows, per
         unit of ``v``); never shared through ``rows``.
+    hessian : bool
+        Also return the dual's Hessian at the solution, for :func:`linearised_forces`.
 
     Returns
     -------
@@ -93,22 +110,12 @@ def smooth_forces(A: np.ndarray, b: np.ndarray, multipliers: np.ndarray | None =
         ``f_con / (A sigma)``, positive.
     multipliers : ndarray, shape (F, m)
         For warm starts.
+    hessian : ndarray, shape (F, m, m)
+        With ``hessian=True``: the negated dual Hessian at the solution (positive
+        definite, in the scaled rows' units).
     """
-    A = np.asarray(A, dtype=float)
-    b = np.asarray(b, dtype=float)
-    m = A.shape[1]
-    F = b.shape[0]
-    scale = np.max(np.abs(A), axis=2)
-    scale = np.where(scale > 0, scale, 1.0)
-    As = A / scale[..., None]
-    if rows is not None:
-        As, scale = As[rows], scale[rows]
-    bs = b / scale
-    eye = np.eye(m) / (2.0 * slack_weight)
-    fs = None
-    if free is not None:
-        fs = np.asarray(free, dtype=float) / scale[..., None]
-        eye = eye + np.matmul(fs, fs.transpose(0, 2, 1)) / 2.0  # (F, m, m)
+    As, bs, fs, eye = _scaled(A, b, rows, free, slack_weight)
+    F = bs.shape[0]
     if multipliers is None:
         gram = np.matmul(As, As.transpose(0, 2, 1)) / 2.0 + eye
         lam = np.linalg.solve(gram, bs[..., None])[..., 0]
@@ -141,4 +148,71 @@ def smooth_forces(A: np.ndarray, b: np.ndarray, multipliers: np.ndarray | None =
             t = np.where(ok, t, 0.5 * t)
         lam[active], value[active], grad[active] = trial, v, g
         z[active], dz[active] = zz, dzz
+    if hessian:
+        return z, lam, np.matmul(As * dz[:, None, :], As.transpose(0, 2, 1)) + eye
     return z, lam
+
+
+def _scaled(A, b, rows, free, slack_weight, constant: bool = True):
+    """The rows scaled to unit largest coefficient: ``A`` (F, m, p), ``b`` (F, m), the
+    free columns (F, m, r) or None, and (``constant``) the dual's constant Hessian part
+    ((m, m) or (F, m, m))."""
+    A = np.asarray(A, dtype=float)
+    b = np.asarray(b, dtype=float)
+    m = A.shape[1]
+    scale = np.max(np.abs(A), axis=2)
+    scale = np.where(scale > 0, scale, 1.0)
+    As = A / scale[..., None]
+    if rows is not None:
+        As, scale = As[rows], scale[rows]
+    bs = b / scale
+    eye = np.eye(m) / (2.0 * slack_weight) if constant else None
+    fs = None
+    if free is not None:
+        fs = np.asarray(free, dtype=float) / scale[..., None]
+        if constant:
+            eye = eye + np.matmul(fs, fs.transpose(0, 2, 1)) / 2.0  # (F, m, m)
+    return As, bs, fs, eye
+
+
+def linearised_forces(A: np.ndarray, b: np.ndarray, multipliers: np.ndarray,
+                      hessian: np.ndarray, *, mu: float = BARRIER,
+                      slack_weight: float = SLACK_WEIGHT, rows: np.ndarray | None = None,
+                      free: np.ndarray | None = None) -> np.ndarray:
+    """The forces of problems near solved ones: one Newton step of the dual from the
+    solved problem's multipliers with its Hessian.
+
+    For a problem that differs by ``d`` from one whose solution gave ``multipliers`` and
+    ``hessian`` (:func:`smooth_forces` with ``hessian=True``), the step's error is
+    ``O(d^2)`` (the Hessian's own change is ``O(d)``): the perturbed copies of a forward
+    difference get forces whose differences are the derivatives, to the difference's
+    own truncation error, at the cost of two dual evaluations and no factorisation of
+    their own.
+
+    Parameters
+    ----------
+    A, b, rows, free : as :func:`smooth_forces`
+        The perturbed problems, F of them.
+    multipliers : ndarray, shape (F, m)
+        The solved problem's multipliers for each row.
+    hessian : ndarray, shape (F, m, m)
+        The solved problem's dual Hessian for each row.
+
+    Returns
+    -------
+    z : ndarray, shape (F, p)
+    """
+    As, bs, fs, _ = _scaled(A, b, rows, free, slack_weight, constant=False)
+    lam = np.asarray(multipliers, dtype=float)
+    _, grad, _, _ = _dual(lam, As, bs, mu, slack_weight, fs, value=False)
+    lam = lam + np.linalg.solve(hessian, grad[..., None])[..., 0]
+    _, grad, z, _ = _dual(lam, As, bs, mu, slack_weight, fs, value=False)
+    # where the step was not small (a problem the forces cannot meet but by the slacks,
+    # whose dual is nearly flat), the problem solved from there instead
+    far = np.flatnonzero(np.max(np.abs(grad), axis=1)
+                         > LINEAR_TOLERANCE * (1.0 + np.max(np.abs(bs), axis=1)))
+    if far.size:
+        z[far], _ = smooth_forces(As[far], bs[far], lam[far], mu=mu,
+                                  slack_weight=slack_weight,
+                                  free=None if fs is None else fs[far])
+    return z
