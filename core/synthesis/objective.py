@@ -35,9 +35,12 @@ from .gradient import (
 from .state import EvalGrid, MotionEvaluator
 from .support import smooth_signed_distance, support_margin
 
-__all__ = ["Evaluation", "Objective", "STABILITY_PULL"]
+__all__ = ["Evaluation", "Objective", "STABILITY_PULL", "ZMP_STEP", "zmp_support_distance"]
 
 STABILITY_PULL = 1e-3
+#: Step of the central differences of the smooth ZMP distance in the ZMP, m
+#: (:func:`zmp_support_distance`).
+ZMP_STEP = 1e-5
 MAX_FIRST_STEP = 2.0  # optimiser units (0.05 rad or 0.01 m each)
 
 
@@ -99,6 +102,7 @@ class Objective:
         self.last: Evaluation | None = None
         self._cache: dict = {}
         self._want_residuals = False
+        self._residual_pass: tuple | None = None
         if self.stage == "criterion" and self.reference is None:
             self.reference = 1.0
             self.reference = max(self.raw_criterion(np.zeros(layout.n_unknowns)), 1e-12)
@@ -117,9 +121,7 @@ class Objective:
             if self._want_residuals:
                 d["r"] = sm.residuals(out)
         if self.stage == "stability" or (self.stage == "criterion" and self.balance_weight):
-            owner = sm._owner
-            g = smooth_signed_distance(out.zmp, out.sole, out.sole @ sm.up, contact[:, owner],
-                                       sm.floor, sm.tolerance, sm.up)
+            g = zmp_support_distance(sm, q, out, contact, copies)
             d["s"] = support_margin(g, out.vertical_force, self.margin)
         return d
 
@@ -152,6 +154,9 @@ class Objective:
         base = ev.solve(self.grid, z)
         coords = self.coords if gradient else self.coords[:, :0]
         ps = per_sample(ev, self.grid, z, base, self._outputs, coords)
+        if self._want_residuals:
+            self._residual_pass = (ps, (sw_coords, sw_deriv) if sw_deriv is not None
+                                   else None)
         w = self.grid.grid.weights
         parts: dict = {}
         value = float(np.sum(w * ps.values["P"])) / self.duration
@@ -208,19 +213,17 @@ class Objective:
         if self.stage != "criterion" or self.samples.criterion == "muscle-work":
             return None
         x = np.asarray(x, dtype=float)
-        ev = self.evaluator
-        c = self.scale * x
-        sw_state, _, sw_coords, sw_deriv = switch_sensitivity(ev, c)
-        z = ev.independent(self.grid, c, sw_state)
-        base = ev.solve(self.grid, z)
+        # one pass gives the evaluation (cached for BFGS's start) and the residuals
+        self._cache.pop(x.tobytes(), None)
         self._want_residuals = True
         try:
-            ps = per_sample(ev, self.grid, z, base, self._outputs, self.coords)
+            evaluation = self.evaluate(x)
         finally:
             self._want_residuals = False
+        ps, switch = self._residual_pass
+        self._residual_pass = None
         w = self.grid.grid.weights
-        switch = (sw_coords, sw_deriv) if sw_deriv is not None else None
-        Z = sample_jacobians(ev, self.grid, self.coords, switch) * self.scale
+        Z = sample_jacobians(self.evaluator, self.grid, self.coords, switch) * self.scale
         if self.samples.criterion == "torque-change":
             A = np.einsum("tdpk,tdpc->tkc", ps.derivative["tau"], Z)  # dtau_t / dx
             dt = np.diff(self.grid.times)
@@ -235,8 +238,7 @@ class Objective:
         inv = (vecs / np.maximum(vals, floor)) @ vecs.T
         inv = 0.5 * (inv + inv.T)
         # the first step, -inv g, is kept within MAX_FIRST_STEP units (a few degrees)
-        g = self.evaluate(x).gradient
-        step = float(np.linalg.norm(inv @ g))
+        step = float(np.linalg.norm(inv @ evaluation.gradient))
         if step > MAX_FIRST_STEP:
             inv *= MAX_FIRST_STEP / step
         return inv
@@ -252,6 +254,61 @@ class Objective:
     def __call__(self, x: np.ndarray) -> tuple[float, np.ndarray]:
         ev = self.evaluate(x)
         return ev.value, ev.gradient
+
+
+def zmp_support_distance(sm: SampleModel, q: np.ndarray, out, contact: np.ndarray,
+                         copies: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """:func:`.support.smooth_signed_distance` of each row's ZMP (F,), m.
+
+    With ``copies`` (``(base_of, is_base)``, see :func:`.gradient.per_sample`), a copy
+    whose sole points are its base row's (a perturbed rate or acceleration, or a
+    coordinate that moves no foot: only the ZMP moves) gets the base's distance plus its
+    gradient in the ZMP
+    times the ZMP's move, the gradient by central differences of
+    :data:`ZMP_STEP` along two horizontal axes at the base rows: four rows per sample
+    instead of one per such copy. That is the distance to first order in the move, as
+    the forward difference of the exact distance is (its error is second order in the
+    move, here third in the differences' step).
+    """
+    def exact(rows, zmp):
+        sole = out.sole[rows]
+        return smooth_signed_distance(zmp, sole, sole @ sm.up, contact[rows][:, sm._owner],
+                                      sm.floor, sm.tolerance, sm.up)
+
+    F = q.shape[0]
+    if copies is None:
+        return exact(np.arange(F), out.zmp)
+    base_of, is_base = copies
+    finite = np.isfinite(out.zmp).all(axis=1)
+    same = (~is_base & (out.sole == out.sole[base_of]).all(axis=(1, 2)) & finite
+            & finite[base_of] & (contact == contact[base_of]).all(axis=1))
+    if not same.any():
+        return exact(np.arange(F), out.zmp)
+    other = np.flatnonzero(~same)
+    bases = np.unique(base_of[same])
+    axes = _horizontal_axes(sm.up)  # (2, 3)
+    steps = ZMP_STEP * np.array([[1.0], [-1.0]])[:, None, :, None] * axes[None, :, None, :]
+    shifted = out.zmp[bases][None, None] + steps  # (2 signs, 2 axes, B, 3)
+    g_all = exact(np.concatenate([other, np.tile(bases, 4)]),
+                  np.concatenate([out.zmp[other], shifted.reshape(-1, 3)]))
+    g = np.empty(F)
+    g[other] = g_all[:other.size]
+    shift = g_all[other.size:].reshape(2, 2, bases.size)
+    gradient = np.zeros((F, 2))
+    gradient[bases] = ((shift[0] - shift[1]) / (2.0 * ZMP_STEP)).T
+    rows = np.flatnonzero(same)
+    b = base_of[rows]
+    move = (out.zmp[rows] - out.zmp[b]) @ axes.T  # (S, 2)
+    g[rows] = g[b] + np.sum(gradient[b] * move, axis=1)
+    return g
+
+
+def _horizontal_axes(up: np.ndarray) -> np.ndarray:
+    """Two orthonormal axes perpendicular to ``up`` (3,), shape (2, 3)."""
+    trial = np.eye(3)[np.argmin(np.abs(up))]
+    e0 = trial - up * (trial @ up)
+    e0 /= np.linalg.norm(e0)
+    return np.stack((e0, np.cross(up, e0)))
 
 
 def _torque_change(times: np.ndarray, tau: np.ndarray) -> tuple[float, np.ndarray]:
@@ -296,8 +353,7 @@ class StabilityConstraints:
         sm = self.samples
         out = sm.evaluate(q, qd, qdd, contact, muscles=False, load_jacobian=load_jacobian,
                           copies=copies)
-        g = smooth_signed_distance(out.zmp, out.sole, out.sole @ sm.up, contact[:, sm._owner],
-                                   sm.floor, sm.tolerance, sm.up)
+        g = zmp_support_distance(sm, q, out, contact, copies)
         return {"g": g, "P": sm.penalty(q, out, residual, contact)}
 
     def evaluate(self, x: np.ndarray) -> dict:
