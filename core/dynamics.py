@@ -38,6 +38,7 @@ operation works on all frames at once.
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -427,9 +428,47 @@ def _stacked_frames(joints: list):
     return tuple(out)
 
 
+@dataclass(frozen=True)
+class _Tree:
+    """What the passes need of a model's tree, built once per model object: each body's
+    parent joint, the bodies by depth, and for each depth its joints, their parents
+    and their stacked frames (:func:`_stacked_frames`)."""
+
+    by_child: list
+    levels: list
+    joints: list
+    parents: list
+    frames: list
+
+
+_TREES: dict = {}
+
+
+def _tree(model: BodyModel) -> _Tree:
+    """The :class:`_Tree` of ``model``, cached for as long as the model object lives."""
+    key = id(model)
+    entry = _TREES.get(key)
+    if entry is not None and entry[0]() is model:
+        return entry[1]
+    by_child = _check_tree(model)
+    levels = _levels(by_child)
+    joints = [[by_child[b] for b in bodies] for bodies in levels]
+    tree = _Tree(by_child, levels, joints, [np.array([j.parent for j in js]) for js in joints],
+                 [_stacked_frames(js) for js in joints])
+
+    def forget(ref, key=key):
+        current = _TREES.get(key)
+        if current is not None and current[0] is ref:
+            del _TREES[key]
+
+    _TREES[key] = (weakref.ref(model, forget), tree)
+    return tree
+
+
 def _newton_euler_block(model, q, qd, qdd, external, gravity) -> NewtonEulerResult:
     """One vectorised outward and inward pass over all frames given."""
-    by_child = _check_tree(model)
+    tree = _tree(model)
+    by_child = tree.by_child
     F = q.shape[0]
     nb = len(model.bodies)
     g = np.asarray(model.gravity, dtype=float) if gravity else np.zeros(3)
@@ -444,15 +483,14 @@ def _newton_euler_block(model, q, qd, qdd, external, gravity) -> NewtonEulerResu
     al = np.zeros((nb, F, 3))
     ac = np.zeros((nb, F, 3))
     motions: list = [None] * nb
-    levels = _levels(by_child)
+    levels = tree.levels
 
     # outward pass, the bodies of one depth at a time: poses, angular velocities,
     # accelerations of every body's origin (ground, a parent at rest, is all zeros)
-    for bodies in levels:
-        joints = [by_child[b] for b in bodies]
-        parents = np.array([j.parent for j in joints])
+    for bodies, joints, parents, frames in zip(levels, tree.joints, tree.parents,
+                                               tree.frames, strict=True):
         jms = [_joint_motion(j, q, qd, qdd) for j in joints]
-        Rpf, tpf, Rc, tc = _stacked_frames(joints)
+        Rpf, tpf, Rc, tc = frames
         R_GP = Rb[parents]
         # identity rotations and zero offsets (most joint frames) cost nothing
         R_GF = R_GP if Rpf is None else np.matmul(R_GP, Rpf[:, None])

@@ -307,22 +307,40 @@ class _Sums:
         self.model, self.fr, self.n_muscles = model, fr, n_muscles
         n_frames, n = fr.qf.shape
         self.length = np.zeros((n_frames, n_muscles))
-        self.force = np.zeros((n_frames, n_muscles, n))
+        # the generalised forces are summed on the coordinates that move a body the paths
+        # touch (or a moving path point): the others' are zero (a leg's muscles and the
+        # arms' coordinates), and :meth:`generalised_forces` puts them back
+        jac = fr.jacobians  # (F, J, 6, n)
+        moved = np.any(jac != 0.0, axis=(0, 1, 2))
+        for parts in fr.dlocal.values():
+            moved[[c for _, c, _ in parts]] = True
+        self.columns = np.flatnonzero(moved)
+        self.column_of = np.full(n, -1)
+        self.column_of[self.columns] = np.arange(self.columns.size)
+        self.force = np.zeros((n_frames, n_muscles, self.columns.size))
         self._force_zero = True  # nothing added to force yet
         # Spatial Jacobians about the ground origin: [w; v_o + w x (0 - o)].
-        jac = fr.jacobians  # (F, J, 6, n), changed in place
         self.jac_of = fr.jacobian_of
         o = fr.transforms[:, np.flatnonzero(fr.jacobian_of >= 0)][:, :, :3, 3, None]
         w = jac[:, :, :3]
         jac[:, :, 3] -= w[:, :, 1] * o[:, :, 2] - w[:, :, 2] * o[:, :, 1]
         jac[:, :, 4] -= w[:, :, 2] * o[:, :, 0] - w[:, :, 0] * o[:, :, 2]
         jac[:, :, 5] -= w[:, :, 0] * o[:, :, 1] - w[:, :, 1] * o[:, :, 0]
-        self.jac0 = jac
+        self.jac0 = jac[..., self.columns] if self.columns.size < n else jac
         self.speed = None
         self.qd_full = qd_full
         if qd_full is not None:
             self.speed = np.zeros((n_frames, n_muscles))
             self.velocity0 = np.einsum("fbkn,fn->fbk", jac, qd_full)  # (F, J, 6)
+
+    def generalised_forces(self) -> np.ndarray:
+        """The summed generalised forces of a unit tension, (F, M, n)."""
+        n = self.fr.qf.shape[1]
+        if self.columns.size == n:
+            return self.force
+        out = np.zeros(self.force.shape[:2] + (n,))
+        out[..., self.columns] = self.force
+        return out
 
     def add_arc(self, rows, col: int, arc: np.ndarray) -> None:
         self.length[rows, col] += arc
@@ -394,7 +412,7 @@ class _Sums:
                 dense[:, slot[pair_of[layer]]] = wrench
             else:
                 dense[:, slot[pair_of[layer]]] += wrench
-        n = self.model.n_coordinates
+        n = self.columns.size
         local = self.jac_of[bodies]
         if isinstance(blk.rows, slice) and np.array_equal(local, np.arange(self.jac0.shape[1])):
             jac0 = self.jac0
@@ -423,7 +441,7 @@ class _Sums:
                     continue
                 rot = self.fr.transforms[blk.rows, body[s], :3, :3]
                 for axis, c, dloc in parts:
-                    self.force[blk.rows, blk.muscle[s], c] += sign * np.einsum(
+                    self.force[blk.rows, blk.muscle[s], self.column_of[c]] += sign * np.einsum(
                         "gi,gi->g", rot[:, :, axis], f_a[:, e]) * dloc[blk.rows]
 
     def _point_velocity(self, blk: _Block, body, point, pos) -> np.ndarray:
@@ -535,7 +553,8 @@ def _evaluate(model: BodyModel, table: PathTable, q2: np.ndarray, qd2):
         for g in _wrapped_groups(model, table, fr, col):
             _add_group(sums, g, col)
     coupling = _moment_arm_coupling(model, q2)
-    arm = sums.force if coupling is None else np.matmul(sums.force, coupling)
+    force = sums.generalised_forces()
+    arm = force if coupling is None else np.matmul(force, coupling)
     return sums.length, arm, sums.speed
 
 
