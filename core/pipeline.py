@@ -35,14 +35,16 @@ from .external_loads import (
     assign_plates_to_feet,
     body_wrenches,
     plate_wrenches,
+    plates_floor_height,
     share_ground_reaction,
 )
 from .ik import CoordinateTask, IKResult, solve_ik
 from .kinematic_derivatives import CoordinateKinematics, coordinate_kinematics
 from .model import BodyModel
-from .preprocess import fill_gaps
+from .preprocess import DEFAULT_COP_THRESHOLD_N, fill_gaps
 from .progress import CancelToken, ProgressCallback, no_progress
 from .zmp import (
+    CONTACT_TOLERANCE,
     StabilityResult,
     center_of_pressure,
     contact_point_positions,
@@ -84,8 +86,10 @@ class AnalysisSettings:
         Residual and reserve actuators (:class:`.model.Actuator`), as an OpenSim
         actuator force set file gives them.
     ground_height : float or None
-        Height of the floor along up, m; default the force plates' surface, else the
-        lowest foot contact point of the motion.
+        Height of the floor along up, m: the plane of the ZMP and the measured centre of
+        pressure, and the floor the feet's contact is judged from. Default the force
+        plates' surface (their corners, or the centres of pressure of an OpenSim GRF
+        file's plates), else the lowest foot contact point of the motion.
     ik_accuracy : float
         IK convergence tolerance (OpenSim's ``accuracy``), rad or m.
     """
@@ -141,12 +145,17 @@ class BalanceResult:
     stability : StabilityResult
     ground_height : float
         m, along up.
+    contact : ndarray of bool, shape (T, P), or None
+        Which sole points (:func:`.zmp.contact_point_positions` of the default feet)
+        touch the floor at ``ground_height``: the support polygon's points. None
+        without feet.
     """
 
     zmp: np.ndarray
     cop: np.ndarray
     stability: StabilityResult
     ground_height: float
+    contact: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -264,11 +273,19 @@ def ground_reactions(model: BodyModel, capture: Capture,
 
 
 def balance(model: BodyModel, kin: CoordinateKinematics, ground: GroundReactions,
-            residual: np.ndarray, capture: Capture, height: float | None) -> BalanceResult:
-    """ZMP of the whole external wrench the motion needs, beside the measured COP."""
+            residual: np.ndarray, capture: Capture, height: float | None,
+            warnings: list[str] | None = None) -> BalanceResult:
+    """ZMP of the whole external wrench the motion needs, beside the measured COP.
+
+    ``capture`` is in the model's axes; ``height`` the floor (None: :func:`_ground_height`).
+    The feet touch the floor where their sole points are within
+    :func:`.zmp.foot_contact`'s tolerance above that same floor. When that floor is the
+    plates' surface, a note is added to ``warnings`` where the loaded feet's soles are
+    far from it (:func:`_sole_offset_note`)."""
     up = up_vector(model)
     feet = default_feet(model)
-    points = contact_point_positions(model, kin.q, feet)[0] if feet else None
+    points, owner = contact_point_positions(model, kin.q, feet) if feet else (None, None)
+    on_plates = height is None and bool(capture.force_plates)
     if height is None:
         height = _ground_height(capture, points, up)
     needed = ground.measured + residual
@@ -280,25 +297,83 @@ def balance(model: BodyModel, kin: CoordinateKinematics, ground: GroundReactions
         cop, _ = center_of_pressure(ground.measured, up, height, min_force=1.0)
     else:
         cop = np.full_like(zmp, np.nan)
-    if points is not None:
-        contact = foot_contact(points @ up)
-        stab = stability(zmp, points, contact, needed[:, 3:] @ up, up)
-    else:
+    if points is None:
         zeros = np.zeros(zmp.shape[0])
         stab = StabilityResult(zeros, zeros.astype(bool), zeros, zmp, np.zeros_like(zmp),
                                zeros.astype(bool))
-    return BalanceResult(zmp, cop, stab, float(height))
+        return BalanceResult(zmp, cop, stab, float(height))
+    heights = points @ up
+    contact = foot_contact(heights, floor=height)
+    stab = stability(zmp, points, contact, needed[:, 3:] @ up, up)
+    if warnings is not None and on_plates:
+        note = _sole_offset_note(heights, owner, feet, ground.wrench @ np.r_[0, 0, 0, up],
+                                 float(height))
+        if note:
+            warnings.append(note)
+    return BalanceResult(zmp, cop, stab, float(height), contact)
 
 
 def _ground_height(capture: Capture, points: np.ndarray | None, up: np.ndarray) -> float:
-    plates = capture.force_plates
-    if plates:
-        corners = np.concatenate([p.corners for p in plates])
-        if np.all(np.isfinite(corners)):
-            return float(np.median(corners @ up))
+    """The floor, m along up: the force plates' surface
+    (:func:`.external_loads.plates_floor_height`), else the lowest sole point of the
+    analysed frames, else 0.
+
+    Not the lowest sole point where there are plates: on OpenSim's gait2354 walk (GRF
+    .mot plates, no corners) that is a fitted toe 4.9 mm below the plates' surface
+    (-0.0124 m against -0.0075 m; 19 mm in the synthesis' 0.7-1.2 s window)."""
+    height = plates_floor_height(capture.force_plates, up)
+    if height is not None:
+        return height
     if points is not None:
         return float(np.nanmin(points @ up))
     return 0.0
+
+
+#: Loaded feet whose soles sit further than this from the plates' surface (median over the
+#: loaded frames of the foot's lowest sole point), m, get a warning: the contact and the
+#: support polygon are then judged against a floor the model does not stand on. The
+#: contact tolerance: beyond it a foot on its plate would not touch the floor, or, below
+#: it, a foot in swing would (the built-in body fitted to BTKData's Plug-in Gait walk
+#: stands 3.8-4.0 cm under the plates, both feet then down in every frame).
+SOLE_OFFSET_WARNING = CONTACT_TOLERANCE
+
+
+def _sole_offset_note(heights: np.ndarray, owner: np.ndarray, feet, vertical: np.ndarray,
+                      floor: float, threshold: float = SOLE_OFFSET_WARNING) -> str:
+    """A warning where loaded feet's soles are off the floor by more than ``threshold``.
+
+    Parameters
+    ----------
+    heights : ndarray, shape (T, P)
+        Sole points' heights along up, m.
+    owner : ndarray of int, shape (P,)
+        Foot of each point.
+    feet : tuple of Foot
+    vertical : ndarray, shape (T, n_bodies)
+        Applied ground reaction along up on each body, N.
+    floor : float
+        m.
+    threshold : float
+        m.
+
+    Returns
+    -------
+    str
+        Empty when every loaded foot stands within ``threshold`` of the floor.
+    """
+    parts = []
+    for k, foot in enumerate(feet):
+        loaded = vertical[:, list(foot.bodies)].sum(axis=1) > DEFAULT_COP_THRESHOLD_N
+        if not loaded.any():
+            continue
+        offset = float(np.median(heights[loaded][:, owner == k].min(axis=1))) - floor
+        if abs(offset) > threshold:
+            parts.append(f"{foot.name} {100 * offset:+.1f} cm")
+    if not parts:
+        return ""
+    return ("the model's soles stand off the force plates' surface while loaded "
+            f"({', '.join(parts)}; median lowest sole point): foot contact and the support "
+            "polygon are judged against that surface")
 
 
 def unobserved_coordinates(model: BodyModel, observed: Sequence[str],
@@ -422,7 +497,8 @@ def analyze(
     stages.start("inverse dynamics")
     ne = newton_euler(model, kin.q, kin.qd, kin.qdd, ground.wrench)
     residual = residual_wrench(model, kin.q, ne.tau)
-    bal = balance(model, kin, ground, residual, prepared, settings.ground_height)
+    bal = balance(model, kin, ground, residual, prepared, settings.ground_height,
+                  warnings)
     stages.finish()
 
     stages.start("muscles")

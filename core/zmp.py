@@ -44,7 +44,19 @@ from .errors import ModelError
 from .kinematics import point_positions
 from .model import BodyModel
 
+#: A sole point less than this above the floor touches it, m (:func:`foot_contact`).
+#: Measured on OpenSim's walking example (gait2354 and gait2392 fits of subject01_walk1,
+#: floor the plates' surface y = -0.0075 m; tests/test_zmp.py): the smallest tolerance
+#: in 1 mm steps with which the measured net centre of pressure lies inside the support
+#: polygon in every frame (2.4 cm: 1 frame of 151 out); each foot is then down where its
+#: plate carries more than 20 N in 93 % of the foot-frames (21 down but unloaded, none
+#: loaded but up), against 83 % with 3 cm (50 down but unloaded). 3 cm was the same
+#: measurement above the lowest sole point, which on these fits is 3.5-4.9 mm below the
+#: plates' surface.
+CONTACT_TOLERANCE = 0.025
+
 __all__ = [
+    "CONTACT_TOLERANCE",
     "ContactPoint",
     "Foot",
     "ZMPResult",
@@ -189,7 +201,7 @@ def foot_contact(
     heights: np.ndarray,
     *,
     floor: float | None = None,
-    tolerance: float = 0.03,
+    tolerance: float = CONTACT_TOLERANCE,
     speeds: np.ndarray | None = None,
     max_speed: float | None = None,
 ) -> np.ndarray:
@@ -200,12 +212,14 @@ def foot_contact(
     heights : ndarray, shape (F, P)
         Height of each point along up, m.
     floor : float, optional
-        Height of the floor, m. By default the lowest point height of the capture
-        (motion-capture kinematics rarely put the soles exactly on the plates).
+        Height of the floor, m: the force plates' surface where there are plates
+        (:func:`.external_loads.plates_floor_height`, as the analysis passes it). By
+        default the lowest point height of the capture, for motions without plates.
     tolerance : float
         A point is in contact when it is less than this above the floor, m. The default,
-        3 cm, is the smallest with which the measured centre of pressure of OpenSim's
-        walking example lies inside the support polygon in every frame (tests).
+        :data:`CONTACT_TOLERANCE` (2.5 cm), is the smallest with which the measured
+        centre of pressure of OpenSim's walking example lies inside the support polygon
+        in every frame, the floor being the plates' surface (tests).
     speeds, max_speed : optional
         Speeds (F, P) in m/s; when given, a point faster than ``max_speed`` is not in
         contact (a swinging foot passing low).

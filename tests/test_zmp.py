@@ -265,26 +265,36 @@ def test_static_zmp_on_gait_model_is_com_projection(reference):
 
 @pytest.mark.reference
 def test_support_polygon_holds_the_measured_cop_on_the_walking_trial(reference):
-    """OpenSim's walking example (gait2392, 6 Hz-filtered IK): with the default sole
-    points and contact rule, the measured net COP lies inside the support polygon in
-    every frame; the sole points' lowest heights are within 1.5 cm of the plates'
-    surface (y = -0.0075 m); the ZMP of the motion is inside in at least half of the
-    frames (measured: 60%, and 0.5 cm outside on average)."""
+    """OpenSim's walking example (gait2392, OpenSim's IK filtered at 6 Hz), on the floor
+    the analysis takes, the plates' surface (y = -0.0075 m, every centre of pressure in
+    the GRF file): the sole points' lowest heights are within 1.5 cm of it; with the
+    default sole points and contact tolerance (2.5 cm) the measured net COP lies inside
+    the support polygon in every frame, and not with 2.4 cm (2 frames out: the default is
+    the smallest in 1 mm steps); each foot is down where its loads exceed 20 N in at least
+    92 % of the foot-frames (measured 93.3 %; 84.4 % with 3 cm); the ZMP of the motion is
+    inside in at least half of the frames (measured 60 %)."""
     from musclemotion.core.external_loads import body_wrenches
-    from musclemotion.core.zmp import contact_point_positions
+    from musclemotion.core.zmp import CONTACT_TOLERANCE, contact_point_positions
 
+    plates = -0.0075
     model, kin, loads = walking_trial(reference / "gait2392_walk")
     up = up_vector(model)
-    pos, _ = contact_point_positions(model, kin.q, default_feet(model))
+    feet = default_feet(model)
+    pos, owner = contact_point_positions(model, kin.q, feet)
     heights = pos @ up
-    assert np.all(np.abs(heights.min(axis=0) + 0.0075) < 0.015)
-    contact = foot_contact(heights)
+    assert np.all(np.abs(heights.min(axis=0) - plates) < 0.015)
+    contact = foot_contact(heights, floor=plates)
     applied = body_wrenches(model, kin.q, kin.times, loads)
-    floor = heights.min()
-    cop = net_center_of_pressure(applied.per_load, up, floor)
+    cop = net_center_of_pressure(applied.per_load, up, plates)
     measured = stability(cop, pos, contact, np.full(len(cop), 700.0), up)
     assert measured.inside.all()
-    zmp = zero_moment_point(model, kin.q, kin.qd, kin.qdd, height=floor)
+    tighter = foot_contact(heights, floor=plates, tolerance=CONTACT_TOLERANCE - 0.001)
+    assert not stability(cop, pos, tighter, np.full(len(cop), 700.0), up).inside.all()
+    vertical = applied.wrench[..., 3:] @ up
+    loaded = np.stack([vertical[:, list(f.bodies)].sum(axis=1) > 20.0 for f in feet], axis=1)
+    down = np.stack([contact[:, owner == k].any(axis=1) for k in range(len(feet))], axis=1)
+    assert np.mean(down == loaded) >= 0.92
+    zmp = zero_moment_point(model, kin.q, kin.qd, kin.qdd, height=plates)
     ours = stability(zmp.point, pos, contact, zmp.force @ up, up)
     assert ours.inside.mean() >= 0.5
     assert stability_integral(ours.s, kin.times) > 0.0
