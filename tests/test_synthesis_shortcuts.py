@@ -72,6 +72,14 @@ def test_linearised_forces_of_the_solved_problem_are_its_forces() -> None:
     z0, lam, H = smooth_forces(A, b, rows=rows, free=free, hessian=True)
     assert np.allclose(linearised_forces(A, b, lam, H, rows=rows, free=free), z0,
                        rtol=0, atol=1e-12)
+    # each row's Hessian given by index (inverted once each): the same step
+    b2 = b * (1.0 + 1e-6)
+    twice = np.concatenate([np.arange(rows.size)] * 2)
+    by_row = linearised_forces(A, b2[twice], lam[twice], H[twice], rows=rows[twice],
+                               free=free[twice])
+    by_index = linearised_forces(A, b2[twice], lam[twice], H, rows=rows[twice],
+                                 free=free[twice], of=twice)
+    assert np.allclose(by_index, by_row, rtol=0, atol=1e-13)
 
 
 def test_zmp_distance_of_copies_from_the_base_gradient(body) -> None:

@@ -106,6 +106,9 @@ _CAPACITY_FLOOR = 1e-3  # added to f_l f_v so that activations stay finite and s
 _MOMENT_ARM_EPS = 1e-9
 _SHARE_BAND = 0.01  # m: width of the smooth step of the load-sharing centroids
 _PASSIVE_STEP = 1e-7  # m: forward difference of the passive force in the length
+#: One-sided differences of the copies' activations: this fraction of the muscle's maximum
+#: isometric force in the force, of (1 m/s + |v|) in the lengthening speed.
+_ACTIVATION_STEP = 1e-6
 
 
 @dataclass(frozen=True)
@@ -127,7 +130,11 @@ class MuscleOutputs:
     ----------
     tendon_force, activation, length, lengthening_speed : ndarray, shape (F, M)
         N, 1, m, m/s.
-    moment_arm : ndarray, shape (F, M, n)
+    arms : ndarray, shape (G, M, n)
+        The moment arms of G geometries (m or m/m).
+    arm_index : ndarray of int, shape (F,)
+        Each sample's geometry (the perturbed copies of a finite difference share their
+        base row's where no muscle's path moves).
     passive : ndarray, shape (F, M)
         N.
     active_set : ndarray of bool, shape (F, M)
@@ -137,9 +144,15 @@ class MuscleOutputs:
     activation: np.ndarray
     length: np.ndarray
     lengthening_speed: np.ndarray
-    moment_arm: np.ndarray
+    arms: np.ndarray
+    arm_index: np.ndarray
     passive: np.ndarray
     active_set: np.ndarray
+
+    @property
+    def moment_arm(self) -> np.ndarray:
+        """Each sample's moment arms, shape (F, M, n)."""
+        return self.arms[self.arm_index]
 
 
 @dataclass
@@ -549,6 +562,7 @@ class SampleModel:
             passive = mm.passive_force(mp, L)
             A, b = self._so_system(R, tau, passive, rows_c)
             z, _ = smooth_forces(A, b, free=None if free is None else free[:, rows_c])
+            gi = np.arange(q.shape[0])
         else:
             base_of, is_base = copies
             B = np.flatnonzero(is_base)
@@ -573,13 +587,61 @@ class SampleModel:
             z[B], lam, H = smooth_forces(A_g[:B.size], b[B],
                                          free=None if fr is None else fr[B], hessian=True)
             if C.size:  # one Newton step from the base row's solution: exact to first order
-                z[C] = linearised_forces(A_g, b[C], lam[bi[C]], H[bi[C]], rows=gi[C],
-                                         free=None if fr is None else fr[C])
-            L, R, passive = L_all[gi], R_all[gi], passive_g[gi]
+                z[C] = linearised_forces(A_g, b[C], lam[bi[C]], H, rows=gi[C],
+                                         free=None if fr is None else fr[C], of=bi[C])
+            L, R, passive = L_all[gi], R_all, passive_g[gi]
         active = z > 0.0
         force = passive + z * cols
-        v = -np.einsum("fmn,fn->fm", R, qd)
-        return MuscleOutputs(force, self.activations(force, L, v), L, v, R, passive, active)
+        # v = -R qd over the coordinates some moment arm is not zero for
+        moving = np.flatnonzero(np.any(R != 0.0, axis=(0, 1)))
+        v = -np.einsum("fmk,fk->fm", R[:, :, moving][gi], qd[:, moving])
+        if copies is None:
+            a = self.activations(force, L, v)
+        else:
+            a = self._copied_activations(force, L, v, B, bi, gi == bi)
+        return MuscleOutputs(force, a, L, v, R, gi, passive, active)
+
+    def _copied_activations(self, force, L, v, B, bi, same) -> np.ndarray:
+        """:meth:`activations` (F, M) where the copies whose geometry is their base
+        row's (``same`` (F,); the base rows ``B`` (T,), ``bi`` each row's base's place
+        among them) take the base's plus its derivatives in the force and the
+        lengthening speed times their changes, the derivatives by one-sided differences
+        at the base rows on the side each copy moved to (:data:`_ACTIVATION_STEP`; each
+        muscle's activation depends on its own force and speed alone, so one step of all
+        muscles at once): four rows per sample instead of one per such copy, exact to
+        first order as the forward differences of the exact activations are, across
+        the activations' kinks too."""
+        same = same.copy()
+        same[B] = False
+        own = np.flatnonzero(~same)
+        rows = np.flatnonzero(same)
+        if rows.size == 0:
+            return self.activations(force, L, v)
+        bases = np.unique(bi[rows])
+        b = B[bases]
+        hf = _ACTIVATION_STEP * self.muscle_params.max_isometric_force  # N
+        hv = _ACTIVATION_STEP * (1.0 + np.abs(v[b]))  # m/s
+        f5 = np.concatenate([force[own], force[b] + hf, force[b] - hf, force[b], force[b]])
+        v5 = np.concatenate([v[own], v[b], v[b], v[b] + hv, v[b] - hv])
+        L5 = np.concatenate([L[own], np.tile(L[b], (4, 1))])
+        a5 = self.activations(f5, L5, v5)
+        a = np.empty_like(force)
+        a[own] = a5[:own.size]
+        # one-sided slopes (T, 4, M): up and down the force, up and down the speed, each
+        # copy taking the side it moved to (the activations have kinks: at zero speed
+        # the force-velocity curve changes branch, at zero active force the clip)
+        steps = np.stack([np.broadcast_to(hf, hv.shape), -np.broadcast_to(hf, hv.shape),
+                          hv, -hv])  # (4, B', M)
+        slopes = np.zeros((B.size, 4, force.shape[1]))
+        slopes[bases] = ((a5[own.size:].reshape(4, bases.size, -1) - a[b][None])
+                         / steps).transpose(1, 0, 2)
+        k = bi[rows]
+        base = B[k]
+        df, dv = force[rows] - force[base], v[rows] - v[base]
+        sf = np.where(df >= 0.0, slopes[k, 0], slopes[k, 1])
+        sv = np.where(dv >= 0.0, slopes[k, 2], slopes[k, 3])
+        a[rows] = a[base] + sf * df + sv * dv
+        return a
 
     def activations(self, force: np.ndarray, L: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Activations from tendon forces, smooth everywhere (F, M).

@@ -47,21 +47,25 @@ LINEAR_TOLERANCE = 1e-9
 _MAX_ITER = 50
 
 
-def _inner(y: np.ndarray, mu: float) -> tuple[np.ndarray, np.ndarray]:
-    """``z(y)`` and ``dz/dy``, in forms free of cancellation for ``y << 0``."""
+def _inner(y: np.ndarray, mu: float, slope: bool = True) -> tuple:
+    """``z(y)`` and (``slope``) ``dz/dy`` (else None), in forms free of cancellation for
+    ``y << 0``."""
     r = np.sqrt(y * y + 8.0 * mu)
     neg = y < 0.0
     denom = np.where(neg, r - y, 1.0)
     z = np.where(neg, 2.0 * mu / denom, (y + r) / 4.0)
+    if not slope:
+        return z, None
     dz = np.where(neg, 2.0 * mu / (r * denom), (1.0 + y / r) / 4.0)
     return z, dz
 
 
 def _dual(lam, A, b, mu, w, free=None, value: bool = True):
-    """The dual's value (F,) (None without ``value``), gradient (F, m), and ``z``, ``dz/dy``
-    (F, p) at the multipliers ``lam`` (F, m)."""
+    """The dual's value (F,), gradient (F, m), and ``z``, ``dz/dy`` (F, p) at the
+    multipliers ``lam`` (F, m); without ``value``, the gradient and ``z`` alone (None for
+    the others)."""
     y = np.matmul(lam[:, None, :], A)[:, 0]
-    z, dz = _inner(y, mu)
+    z, dz = _inner(y, mu, slope=value)
     v = None
     if value:
         v = (np.sum(z * z - mu * np.log(z) - y * z, axis=1) + np.sum(lam * b, axis=1)
@@ -178,7 +182,8 @@ def _scaled(A, b, rows, free, slack_weight, constant: bool = True):
 def linearised_forces(A: np.ndarray, b: np.ndarray, multipliers: np.ndarray,
                       hessian: np.ndarray, *, mu: float = BARRIER,
                       slack_weight: float = SLACK_WEIGHT, rows: np.ndarray | None = None,
-                      free: np.ndarray | None = None) -> np.ndarray:
+                      free: np.ndarray | None = None,
+                      of: np.ndarray | None = None) -> np.ndarray:
     """The forces of problems near solved ones: one Newton step of the dual from the
     solved problem's multipliers with its Hessian.
 
@@ -195,8 +200,10 @@ def linearised_forces(A: np.ndarray, b: np.ndarray, multipliers: np.ndarray,
         The perturbed problems, F of them.
     multipliers : ndarray, shape (F, m)
         The solved problem's multipliers for each row.
-    hessian : ndarray, shape (F, m, m)
+    hessian : ndarray, shape (F, m, m) (or (K, m, m) with ``of``)
         The solved problem's dual Hessian for each row.
+    of : ndarray of int, shape (F,), optional
+        Row ``f``'s Hessian is ``hessian[of[f]]`` (each inverted once).
 
     Returns
     -------
@@ -205,7 +212,10 @@ def linearised_forces(A: np.ndarray, b: np.ndarray, multipliers: np.ndarray,
     As, bs, fs, _ = _scaled(A, b, rows, free, slack_weight, constant=False)
     lam = np.asarray(multipliers, dtype=float)
     _, grad, _, _ = _dual(lam, As, bs, mu, slack_weight, fs, value=False)
-    lam = lam + np.linalg.solve(hessian, grad[..., None])[..., 0]
+    if of is None:
+        lam = lam + np.linalg.solve(hessian, grad[..., None])[..., 0]
+    else:
+        lam = lam + np.matmul(np.linalg.inv(hessian)[of], grad[..., None])[..., 0]
     _, grad, z, _ = _dual(lam, As, bs, mu, slack_weight, fs, value=False)
     # where the step was not small (a problem the forces cannot meet but by the slacks,
     # whose dual is nearly flat), the problem solved from there instead

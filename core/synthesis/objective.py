@@ -248,7 +248,7 @@ class Objective:
         guess for the evaluations that follow."""
         x = np.asarray(x, dtype=float)
         ev = self._cache.get(x.tobytes()) or self.evaluate(x, gradient=False)
-        self.grid.guess = ev.per_sample["_state"].q.copy()
+        self.grid.set_guess(ev.per_sample["_state"])
         return ev
 
     def __call__(self, x: np.ndarray) -> tuple[float, np.ndarray]:
@@ -390,4 +390,4 @@ class StabilityConstraints:
     def accept(self, x: np.ndarray) -> None:
         """Warm-start the closed-chain IK from the solution at ``x``."""
         ev = self.evaluate(x)
-        self.grid.guess = ev["state"].q.copy()
+        self.grid.set_guess(ev["state"])

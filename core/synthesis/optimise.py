@@ -338,7 +338,7 @@ class _Iterates:
         projection that did not help) put the next stage on another solution (measured:
         a sample's ZMP 2 cm further out)."""
         end = self.constraints.evaluate(x) if end is None else end
-        self.constraints.grid.guess = end["state"].q.copy()
+        self.constraints.grid.set_guess(end["state"])
         return StageReport(self.stage, x, float(np.max(self.start["g"])),
                            float(np.max(end["g"])), self.iterations,
                            self.constraints.evaluations - self.evaluations0,
