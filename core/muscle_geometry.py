@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import wrapping
+from .functions import SimmSpline, SimmSplineStack
 from .kinematics import (
     body_transforms_and_jacobians,
     coupling_matrix,
@@ -110,6 +111,11 @@ class PathTable:
     seg_muscle: np.ndarray
     seg_between: tuple[np.ndarray, ...]  # conditional points that must be inactive
     wrapped: tuple[int, ...]  # columns of muscles with active wrap objects
+    # the moving points' functions in one pass where all are SIMM splines of a coordinate
+    # (:class:`~.functions.SimmSplineStack`, the same numbers as one by one), else None
+    moving_stack: SimmSplineStack | None = None
+    # per body of the points: the body, its fixed points and its moving points (int arrays)
+    point_groups: tuple = ()
 
 
 def path_table(model: BodyModel, muscles=None) -> PathTable:
@@ -172,7 +178,21 @@ def path_table(model: BodyModel, muscles=None) -> PathTable:
         seg_muscle=np.array(seg_m, dtype=int),
         seg_between=tuple(seg_between),
         wrapped=tuple(wrapped),
+        moving_stack=(SimmSplineStack([f for _, _, f, _ in moving])
+                      if moving and all(type(f) is SimmSpline and c is not None
+                                        for _, _, f, c in moving) else None),
+        point_groups=_point_groups(np.array(body, dtype=int), {m[0] for m in moving}),
     )
+
+
+def _point_groups(point_body: np.ndarray, moving: set) -> tuple:
+    """For each body of the points: (body, its fixed points, its moving points)."""
+    groups = []
+    for b in np.unique(point_body):
+        k = np.flatnonzero(point_body == b)
+        is_moving = np.isin(k, list(moving))
+        groups.append((int(b), k[~is_moving], k[is_moving]))
+    return tuple(groups)
 
 
 def _muscle_indices(model: BodyModel, muscles) -> list[int]:
@@ -249,7 +269,17 @@ def _frames(model: BodyModel, table: PathTable, q: np.ndarray) -> _Frames:
     dlocal: dict = {}
     if table.moving:
         local = local.copy()
-    for k, axis, function, c in table.moving:
+    if table.moving_stack is not None:
+        points, axes, coords = (np.array([m[i] for m in table.moving]) for i in (0, 1, 3))
+        value = qf[:, coords]
+        lo = np.array([model.coordinates[c].range[0] for c in coords])
+        hi = np.array([model.coordinates[c].range[1] for c in coords])
+        local[:, points, axes] = table.moving_stack.evaluate(np.clip(value, lo, hi))[0]
+        # OpenSim clamps the location's argument but not its derivative's.
+        slopes = table.moving_stack.evaluate(value, derivatives=1)[1]
+        for s, (k, axis, c) in enumerate(zip(points, axes, coords, strict=True)):
+            dlocal.setdefault(int(k), []).append((int(axis), int(c), slopes[:, s]))
+    for k, axis, function, c in () if table.moving_stack is not None else table.moving:
         if c is None:  # OpenSim evaluates a function without coordinate at 0
             local[:, k, axis] = function(np.zeros(n_frames))
             continue
@@ -259,9 +289,13 @@ def _frames(model: BodyModel, table: PathTable, q: np.ndarray) -> _Frames:
         # OpenSim clamps the location's argument but not its derivative's.
         dlocal.setdefault(k, []).append((axis, c, function.derivative(value)))
     ground = np.empty(local.shape)
-    for b in np.unique(table.point_body):
-        k = np.flatnonzero(table.point_body == b)
-        ground[:, k] = local[:, k] @ np.swapaxes(x[:, b, :3, :3], 1, 2) + x[:, b, None, :3, 3]
+    for b, fixed, moved in table.point_groups:
+        R, o = x[:, b, :3, :3], x[:, b, None, :3, 3]
+        if fixed.size:  # one product (3 F, 3) @ (3, k) for the points fixed in the body
+            rotated = np.ascontiguousarray(R).reshape(-1, 3) @ table.point_location[fixed].T
+            ground[:, fixed] = rotated.reshape(n_frames, 3, -1).transpose(0, 2, 1) + o
+        if moved.size:
+            ground[:, moved] = local[:, moved] @ np.swapaxes(R, 1, 2) + o
     active = np.ones((n_frames, len(table.point_body)), dtype=bool)
     for k, c, lo, hi in table.conditional:
         v = qf[:, c]
