@@ -51,32 +51,37 @@ def squat_rise(model, duration: float):
 
 
 def timed(model, boundary, **settings) -> dict:
-    began = time.perf_counter()
+    began, cpu = time.perf_counter(), time.process_time()
     result = synthesize(model, boundary, SynthesisSettings(**settings))
     seconds = time.perf_counter() - began
     stages = ", ".join(f"{s.stage} {s.iterations} it/{s.evaluations} ev {s.seconds:.1f} s"
                        for s in result.stages)
-    return {"seconds": seconds, "stages": stages, "result": result,
-            "evaluations": sum(s.evaluations for s in result.stages)}
+    return {"seconds": seconds, "cpu": time.process_time() - cpu, "stages": stages,
+            "result": result, "evaluations": sum(s.evaluations for s in result.stages)}
 
 
 def table(title: str, rows) -> None:
+    """Wall time (its ratio to the first row's), this process's CPU time (what the other
+    processes on a shared machine do not change as much), evaluations and CPU ms each,
+    the criterion's value and the ZMP inside the support area."""
     print(f"\n{title}")
     base = None
     for label, r in rows:
         base = base or r["seconds"]
-        per = r["seconds"] / max(r["evaluations"], 1)
-        print(f"  {label:<28} {r['seconds']:6.1f} s  (x{r['seconds'] / base:4.2f})  "
-              f"{r['evaluations']:4d} evaluations, {1000 * per:5.0f} ms each; "
-              f"ZMP inside {100 * r['result'].motion.zmp_inside_fraction:3.0f} %; "
-              f"{r['stages']}")
+        per = r["cpu"] / max(r["evaluations"], 1)
+        res = r["result"]
+        print(f"  {label:<28} {r['seconds']:6.1f} s  (x{r['seconds'] / base:4.2f}, "
+              f"CPU {r['cpu']:5.1f} s)  {r['evaluations']:4d} evaluations, "
+              f"{1000 * per:5.0f} ms CPU each; J {res.criterion_value:.5g}; "
+              f"ZMP inside {100 * res.motion.zmp_inside_fraction:3.0f} %; {r['stages']}")
 
 
 def criteria(model) -> None:
     boundary = squat_rise(model, 0.5)
     rows = [(c, timed(model, boundary, criterion=c))
             for c in ("muscle-action", "torque", "torque-change", "muscle-work")]
-    table("0.5 s squat rise, 94 muscles, M = 3, 21 samples: time per criterion", rows)
+    table(f"0.5 s squat rise, 94 muscles, M = 3, {SynthesisSettings().samples} samples: "
+          "time per criterion", rows)
 
 
 def harmonics(model) -> None:
