@@ -19,6 +19,10 @@ Three jobs, all ending in spatial forces per body for :mod:`.dynamics`
 - :func:`assign_plates_to_feet`: for C3D force plates, each contact (vertical force over
   a threshold for consecutive samples) is given to the foot whose sole points are
   nearest the centre of pressure during that contact.
+- :func:`feet_loaded`, :func:`feet_over_plates`, :func:`feet_under_loads`: which feet
+  the measured reactions load (over 20 N), and where a plate sees a foot (a sole point
+  over its corners, or an ExternalLoads file giving the plate to the foot), for the
+  analysis' foot contact (:func:`.zmp.plate_foot_contact`).
 - :func:`share_ground_reaction`: without force plates, the paper's rule (section 3.5):
   the whole ground reaction the motion needs is given to the support foot, or, in double
   support, shared between the feet in inverse proportion to each foot's distance from
@@ -55,6 +59,9 @@ __all__ = [
     "body_wrenches",
     "plate_wrenches",
     "plates_floor_height",
+    "feet_loaded",
+    "feet_over_plates",
+    "feet_under_loads",
     "resample",
     "assign_plates_to_feet",
     "share_ground_reaction",
@@ -271,6 +278,123 @@ def plates_floor_height(plates: tuple[ForcePlate, ...], up: np.ndarray) -> float
     cop = np.concatenate([np.asarray(p.cop, dtype=float).reshape(-1, 3) for p in plates])
     heights = cop[np.isfinite(cop).all(axis=1)] @ up
     return float(np.median(heights)) if heights.size else None
+
+
+# --------------------------------------------------------------------------- feet on plates
+def feet_loaded(wrench: np.ndarray, feet: tuple[Foot, ...], up: np.ndarray,
+                threshold: float = DEFAULT_COP_THRESHOLD_N) -> np.ndarray:
+    """Which feet carry a measured load: the vertical force on their bodies over ``threshold``.
+
+    Parameters
+    ----------
+    wrench : ndarray, shape (F, n_bodies, 6)
+        Applied ground reactions per body, ``[moment; force]`` in ground (N m, N), as
+        :func:`body_wrenches` gives them.
+    feet : tuple of Foot
+    up : ndarray, shape (3,)
+    threshold : float
+        N; the readers' centre-of-pressure threshold by default (20 N), the same
+        :func:`assign_plates_to_feet` gives contacts by.
+
+    Returns
+    -------
+    ndarray of bool, shape (F, n_feet)
+    """
+    vertical = np.asarray(wrench, dtype=float)[..., 3:] @ np.asarray(up, dtype=float)
+    return np.stack([vertical[:, list(foot.bodies)].sum(axis=1) > threshold
+                     for foot in feet], axis=1).reshape(vertical.shape[0], len(feet))
+
+
+def _inside_convex(points: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """Whether 2-D points (..., 2) lie in the convex polygon ``corners`` (C, 2), edges
+    included, whichever way round the corners go."""
+    a = corners
+    b = np.roll(corners, -1, axis=0)
+    edge = b - a  # (C, 2)
+    rel = points[..., None, :] - a  # (..., C, 2)
+    cross = edge[:, 0] * rel[..., 1] - edge[:, 1] * rel[..., 0]
+    return np.all(cross >= -1e-12, axis=-1) | np.all(cross <= 1e-12, axis=-1)
+
+
+def feet_over_plates(points: np.ndarray, owner: np.ndarray, n_feet: int,
+                     plates: tuple[ForcePlate, ...], times: np.ndarray,
+                     up: np.ndarray) -> np.ndarray | None:
+    """Which feet stand over a force plate: any sole point inside a plate's footprint.
+
+    A plate sees a foot where one of the foot's sole points, projected along up, lies
+    within the plate's corners, at the times the plate's samples cover.
+
+    Parameters
+    ----------
+    points : ndarray, shape (F, P, 3)
+        Sole points in ground at ``times``, m (:func:`.zmp.contact_point_positions`).
+    owner : ndarray of int, shape (P,)
+        Foot of each point.
+    n_feet : int
+    plates : tuple of ForcePlate
+        In the model's frame.
+    times : ndarray, shape (F,)
+        s, on the plates' clock.
+    up : ndarray, shape (3,)
+
+    Returns
+    -------
+    ndarray of bool, shape (F, n_feet), or None
+        None where a plate gives no corners (an OpenSim GRF file's): no footprint.
+    """
+    if not plates:
+        return None
+    corners = [np.asarray(p.corners, dtype=float).reshape(-1, 3) for p in plates]
+    if any(c.shape[0] < 3 or not np.isfinite(c).all() for c in corners):
+        return None
+    up = np.asarray(up, dtype=float)
+    e0 = np.eye(3)[np.argmin(np.abs(up))]
+    e0 = e0 - up * (e0 @ up)
+    e0 /= np.linalg.norm(e0)
+    basis = np.stack((e0, np.cross(up, e0)))  # (2, 3), horizontal
+    flat = np.asarray(points, dtype=float) @ basis.T  # (F, P, 2)
+    times = np.asarray(times, dtype=float)
+    over = np.zeros(flat.shape[:2], dtype=bool)
+    for plate, c in zip(plates, corners, strict=True):
+        t0 = getattr(plate, "start_time_s", 0.0)
+        covered = (times >= t0) & (times <= t0 + (plate.n_samples - 1) / plate.rate_hz)
+        over |= _inside_convex(flat, c @ basis.T) & covered[:, None]
+    owner = np.asarray(owner, dtype=int)
+    return np.stack([over[:, owner == k].any(axis=1) for k in range(n_feet)],
+                    axis=1).reshape(flat.shape[0], n_feet)
+
+
+def feet_under_loads(model: BodyModel, feet: tuple[Foot, ...],
+                     loads: tuple[ExternalLoad, ...], uncovered: dict,
+                     n_frames: int) -> np.ndarray:
+    """Which feet an OpenSim ExternalLoads file gives a plate's data to, frame by frame.
+
+    An ExternalForce applied to one of a foot's bodies says that the plate behind it
+    records that foot (the lab assigned it); it does so wherever the load's data reach.
+
+    Parameters
+    ----------
+    model : BodyModel
+    feet : tuple of Foot
+    loads : tuple of ExternalLoad
+    uncovered : dict of str to ndarray of int
+        Frames each load's data do not reach (:attr:`AppliedLoads.uncovered`).
+    n_frames : int
+
+    Returns
+    -------
+    ndarray of bool, shape (n_frames, n_feet)
+    """
+    names = model.body_names
+    out = np.zeros((n_frames, len(feet)), dtype=bool)
+    for load in loads:
+        body = names.index(load.body) if load.body in names else -1
+        for k, foot in enumerate(feet):
+            if body in foot.bodies:
+                reached = np.ones(n_frames, dtype=bool)
+                reached[np.asarray(uncovered.get(load.name, []), dtype=int)] = False
+                out[:, k] |= reached
+    return out
 
 
 # --------------------------------------------------------------------------- plates -> feet

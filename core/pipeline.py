@@ -10,7 +10,8 @@
    the C3D's force plates assigned to the nearest foot, or, without any, the paper's
    double-support load sharing;
 5. Newton-Euler inverse dynamics, pelvis residuals, ZMP beside the measured centre of
-   pressure, support polygon and stability;
+   pressure, support polygon and stability (a foot a force plate sees is down exactly
+   when the plate carries it, a foot off the plates by its height above the floor);
 6. muscle forces and activations (:mod:`.static_opt`), when the model has muscles.
 
 Every step reports progress and honours the cancel token; the result is a new object,
@@ -34,6 +35,9 @@ from .external_loads import (
     PlateContact,
     assign_plates_to_feet,
     body_wrenches,
+    feet_loaded,
+    feet_over_plates,
+    feet_under_loads,
     plate_wrenches,
     plates_floor_height,
     share_ground_reaction,
@@ -51,6 +55,7 @@ from .zmp import (
     default_feet,
     foot_contact,
     net_center_of_pressure,
+    plate_foot_contact,
     stability,
     up_vector,
 )
@@ -147,8 +152,10 @@ class BalanceResult:
         m, along up.
     contact : ndarray of bool, shape (T, P), or None
         Which sole points (:func:`.zmp.contact_point_positions` of the default feet)
-        touch the floor at ``ground_height``: the support polygon's points. None
-        without feet.
+        touch the ground: the support polygon's points. Where a force plate sees a
+        foot, the foot is down exactly when the plate carries it; elsewhere by the sole
+        points' height above ``ground_height`` (:func:`_feet_contact`). None without
+        feet.
     """
 
     zmp: np.ndarray
@@ -278,10 +285,11 @@ def balance(model: BodyModel, kin: CoordinateKinematics, ground: GroundReactions
     """ZMP of the whole external wrench the motion needs, beside the measured COP.
 
     ``capture`` is in the model's axes; ``height`` the floor (None: :func:`_ground_height`).
-    The feet touch the floor where their sole points are within
-    :func:`.zmp.foot_contact`'s tolerance above that same floor. When that floor is the
-    plates' surface, a note is added to ``warnings`` where the loaded feet's soles are
-    far from it (:func:`_sole_offset_note`)."""
+    Where a force plate sees a foot, the foot is down exactly when the plate carries it
+    (more than 20 N); elsewhere its sole points touch the floor where they are within
+    :func:`.zmp.foot_contact`'s tolerance above that same floor (:func:`_feet_contact`).
+    When that floor is the plates' surface, a note is added to ``warnings`` where the
+    loaded feet's soles are far from it (:func:`_sole_offset_note`)."""
     up = up_vector(model)
     feet = default_feet(model)
     points, owner = contact_point_positions(model, kin.q, feet) if feet else (None, None)
@@ -303,7 +311,8 @@ def balance(model: BodyModel, kin: CoordinateKinematics, ground: GroundReactions
                                zeros.astype(bool))
         return BalanceResult(zmp, cop, stab, float(height))
     heights = points @ up
-    contact = foot_contact(heights, floor=height)
+    contact = _feet_contact(model, feet, points, owner, kin.times, ground, capture,
+                            float(height))
     stab = stability(zmp, points, contact, needed[:, 3:] @ up, up)
     if warnings is not None and on_plates:
         note = _sole_offset_note(heights, owner, feet, ground.wrench @ np.r_[0, 0, 0, up],
@@ -311,6 +320,51 @@ def balance(model: BodyModel, kin: CoordinateKinematics, ground: GroundReactions
         if note:
             warnings.append(note)
     return BalanceResult(zmp, cop, stab, float(height), contact)
+
+
+def _feet_contact(model: BodyModel, feet, points: np.ndarray, owner: np.ndarray,
+                  times: np.ndarray, ground: GroundReactions, capture: Capture,
+                  floor: float) -> np.ndarray:
+    """Which sole points touch the ground: by the plates where they see the foot, else by
+    height above ``floor`` (:func:`.zmp.plate_foot_contact`).
+
+    With measured reactions (ExternalLoads, or C3D plates given to the feet), a foot is
+    loaded where the vertical reaction applied to its bodies exceeds 20 N
+    (:func:`.external_loads.feet_loaded`, the threshold the plates are assigned by), and
+    seen by a plate where one of its sole points lies over a plate's corners
+    (:func:`.external_loads.feet_over_plates`); plates without corners (an OpenSim GRF
+    file's) see the feet their ExternalLoads give them to, wherever the loads' data
+    reach (:func:`.external_loads.feet_under_loads`), and C3D plates without corners only
+    the foot they carry. With the paper's load sharing or no reactions, the height alone.
+
+    Parameters
+    ----------
+    points : ndarray, shape (T, P, 3)
+        Sole points in ground, m.
+    owner : ndarray of int, shape (P,)
+    times : ndarray, shape (T,)
+        s, on the capture's clock.
+    ground : GroundReactions
+    capture : Capture
+        In the model's axes.
+    floor : float
+        m along up.
+
+    Returns
+    -------
+    ndarray of bool, shape (T, P)
+    """
+    up = up_vector(model)
+    heights = points @ up
+    if ground.source not in ("external_loads", "force_plates"):
+        return foot_contact(heights, floor=floor)
+    loaded = feet_loaded(ground.wrench, feet, up)
+    seen = feet_over_plates(points, owner, len(feet), capture.force_plates, times, up)
+    if seen is None:
+        seen = (feet_under_loads(model, feet, capture.external_loads, ground.uncovered,
+                                 times.size)
+                if ground.source == "external_loads" else loaded)
+    return plate_foot_contact(heights, owner, loaded, seen, floor=floor)
 
 
 def _ground_height(capture: Capture, points: np.ndarray | None, up: np.ndarray) -> float:

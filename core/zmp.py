@@ -52,7 +52,8 @@ from .model import BodyModel
 #: plate carries more than 20 N in 93 % of the foot-frames (21 down but unloaded, none
 #: loaded but up), against 83 % with 3 cm (50 down but unloaded). 3 cm was the same
 #: measurement above the lowest sole point, which on these fits is 3.5-4.9 mm below the
-#: plates' surface.
+#: plates' surface. The analysis applies it only where no plate sees the foot, and to
+#: pick a loaded foot's points on a plate (:func:`plate_foot_contact`).
 CONTACT_TOLERANCE = 0.025
 
 __all__ = [
@@ -65,6 +66,7 @@ __all__ = [
     "default_feet",
     "contact_point_positions",
     "foot_contact",
+    "plate_foot_contact",
     "center_of_pressure",
     "net_center_of_pressure",
     "zero_moment_point",
@@ -235,6 +237,67 @@ def foot_contact(
     if speeds is not None and max_speed is not None:
         contact &= np.asarray(speeds) < max_speed
     return contact
+
+
+def plate_foot_contact(
+    heights: np.ndarray,
+    owner: np.ndarray,
+    loaded: np.ndarray,
+    seen: np.ndarray,
+    *,
+    floor: float,
+    tolerance: float = CONTACT_TOLERANCE,
+) -> np.ndarray:
+    """Which sole points touch the ground, by the force plates where they see the foot.
+
+    Where a plate sees a foot (``seen``) the foot is down exactly when the plate carries
+    it (``loaded``): then its sole points within ``tolerance`` of the floor are down, and
+    so are those within ``tolerance`` of the foot's own lowest sole point (a loaded foot
+    touches the plate with its lowest part even where the model's sole stands off the
+    plate's surface: the built-in body on BTKData's Plug-in Gait walk stands 3.8-4.0 cm
+    under it, the bundled sample's swing foot 1.5 cm over it); unloaded, none is. A
+    loaded foot counts as seen. Elsewhere (off the plates) the geometric rule of
+    :func:`foot_contact` decides.
+
+    Parameters
+    ----------
+    heights : ndarray, shape (F, P)
+        Sole points' heights along up, m.
+    owner : ndarray of int, shape (P,)
+        Foot of each point (:func:`contact_point_positions`).
+    loaded : ndarray of bool, shape (F, n_feet)
+        Whether the plates' measured load on the foot exceeds the threshold
+        (:func:`.external_loads.feet_loaded`).
+    seen : ndarray of bool, shape (F, n_feet)
+        Whether a plate sees the foot (:func:`.external_loads.feet_over_plates`,
+        :func:`.external_loads.feet_under_loads`).
+    floor : float
+        m along up.
+    tolerance : float
+        m.
+
+    Returns
+    -------
+    ndarray of bool, shape (F, P)
+    """
+    heights = np.asarray(heights, dtype=float)
+    owner = np.asarray(owner, dtype=int)
+    loaded = np.asarray(loaded, dtype=bool)
+    seen = np.asarray(seen, dtype=bool)
+    F, P = heights.shape
+    if loaded.shape != seen.shape or loaded.shape[0] != F or owner.shape != (P,):
+        raise ValueError(f"heights {heights.shape}, owner {owner.shape}, loaded "
+                         f"{loaded.shape} and seen {seen.shape} do not match")
+    seen = seen | loaded
+    geometric = foot_contact(heights, floor=floor, tolerance=tolerance)
+    lowest = np.full(loaded.shape, np.inf)
+    for k in range(loaded.shape[1]):
+        mine = owner == k
+        if mine.any():
+            lowest[:, k] = np.nanmin(heights[:, mine], axis=1)
+    near_lowest = heights < lowest[:, owner] + tolerance
+    on_plate = loaded[:, owner] & (geometric | near_lowest)
+    return np.where(seen[:, owner], on_plate, geometric)
 
 
 # --------------------------------------------------------------------------- COP and ZMP

@@ -211,7 +211,11 @@ def root_body(model: BodyModel) -> int:
 
 
 def support_outline(result: AnalysisResult, rotation: np.ndarray):
-    """The support polygon of every kinetics frame in the display frame, with its mask."""
+    """The support polygon of every kinetics frame in the display frame, with its mask.
+
+    Its points are the analysis' own foot contact (``result.balance.contact``: by the
+    force plates where they see the foot, else by height above the analysis' floor), so
+    the polygon drawn is the one the ZMP-inside fraction was judged against."""
     from musclemotion.core.zmp import (
         contact_point_positions,
         default_feet,
@@ -227,9 +231,12 @@ def support_outline(result: AnalysisResult, rotation: np.ndarray):
     except ModelError:
         return np.zeros((n, 0, 3)), np.zeros((n, 0), bool)
     up = up_vector(model)
+    floor = result.balance.ground_height
     points = contact_point_positions(model, result.kinematics.q, feet)[0]
-    contact = foot_contact(points @ up)
-    polygon = support_polygon(points, contact, up, result.balance.ground_height)
+    contact = result.balance.contact
+    if contact is None or contact.shape != points.shape[:2]:
+        contact = foot_contact(points @ up, floor=floor)
+    polygon = support_polygon(points, contact, up, floor)
     segments, valid = polygon_segments(polygon)
     return (segments @ rotation.T).astype(np.float32), valid
 
