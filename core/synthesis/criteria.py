@@ -708,17 +708,24 @@ class SampleModel:
                                   table=self._path_table_of(muscles))
             at = 0
             for k in group:
-                cols = np.searchsorted(muscles, members[k])
                 span = slice(at, at + frames[k].size)
                 at += frames[k].size
-                results[k] = (geo.length[span][:, cols], geo.moment_arm[span][:, cols])
+                if members[k].size == muscles.size:  # the call's muscles: no gather
+                    results[k] = (geo.length[span], geo.moment_arm[span])
+                else:
+                    cols = np.searchsorted(muscles, members[k])
+                    results[k] = (geo.length[span][:, cols], geo.moment_arm[span][:, cols])
         L_b, R_b = results[0]
-        L = L_b[base_row[rows]]
-        R = R_b[base_row[rows]]
+        L = np.empty((rows.size,) + L_b.shape[1:])
+        R = np.empty((rows.size,) + R_b.shape[1:])
         position = np.empty(q.shape[0], dtype=int)
         position[rows] = np.arange(rows.size)
         for k in range(1, len(frames)):  # each row only its own pattern's muscles
             at = position[frames[k]]
+            if members[k].size == every.size:
+                L[at], R[at] = results[k]
+                continue
+            L[at], R[at] = L_b[base_row[frames[k]]], R_b[base_row[frames[k]]]
             L[np.ix_(at, members[k])], R[np.ix_(at, members[k])] = results[k]
         return L_b, R_b, rows, L, R
 
