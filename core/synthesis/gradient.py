@@ -221,13 +221,31 @@ def jacobian_through_basis(evaluator: MotionEvaluator, g: EvalGrid, coords: np.n
 def sample_jacobians(evaluator: MotionEvaluator, g: EvalGrid, coords: np.ndarray,
                      switch: tuple | None) -> np.ndarray:
     """``dz_t / dc``: each sample's moving trajectory values in the coefficients, shape
-    (T, 3, P, n_unknowns) (zero for padding)."""
+    (T, 3, P, n_unknowns) (zero for padding).
+
+    The part through the grid's own bases does not depend on the unknowns: it is
+    computed once per grid and moving coordinates (kept in ``g.cache``); only the part
+    through the switch states' derivatives is added at each call."""
     T, P = coords.shape
-    eye = np.zeros((T, 3, P, T * 3 * P))
-    idx = np.arange(T * 3 * P).reshape(T, 3, P)
-    t, d, p = np.meshgrid(np.arange(T), np.arange(3), np.arange(P), indexing="ij")
-    eye[t, d, p, idx] = 1.0
-    Z = jacobian_through_basis(evaluator, g, coords, eye, switch)  # (n_c, T*3*P)
+    layout = evaluator.layout
+    key = ("sample_jacobians", coords.tobytes(), coords.shape)
+    if key not in g.cache:
+        eye = np.zeros((T, 3, P, T * 3 * P))
+        idx = np.arange(T * 3 * P).reshape(T, 3, P)
+        t, d, p = np.meshgrid(np.arange(T), np.arange(3), np.arange(P), indexing="ij")
+        eye[t, d, p, idx] = 1.0
+        grad = np.zeros((layout.n_unknowns, T * 3 * P))
+        g_switch = np.zeros((layout.switch_times.size, 3, layout.model.n_coordinates,
+                             T * 3 * P))
+        _accumulate(layout, g, coords, eye, grad, g_switch)
+        g.cache[key] = (grad, g_switch if np.any(g_switch) else None)
+    grad, g_switch = g.cache[key]
+    Z = grad
+    if g_switch is not None and switch is not None:
+        coords_s, deriv_s = switch
+        dz_s = np.einsum("sknK,sdpkn->sdpK", g_switch, deriv_s)
+        Z = grad.copy()
+        _accumulate(layout, evaluator.switch, coords_s, dz_s, Z, None)
     return Z.T.reshape(T, 3, P, -1)
 
 

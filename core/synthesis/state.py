@@ -15,7 +15,7 @@ of the unknowns alone); the first guess is the straight line between the posture
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -52,6 +52,7 @@ class EvalGrid:
     dependent: np.ndarray  # (T, n) bool
     guess: np.ndarray  # (T, n)
     guess_state: State | None = None
+    cache: dict = field(default_factory=dict)  # what depends on the grid alone
 
     @property
     def times(self) -> np.ndarray:
