@@ -41,17 +41,18 @@ __all__ = ["Copies", "EvalGrid", "MotionEvaluator", "State"]
 class EvalGrid:
     """A grid with its contact targets, dependent mask and warm-start posture.
 
-    ``guess_state`` is the closed-chain state whose positions are ``guess`` where known
-    (:meth:`set_guess`): :meth:`MotionEvaluator.solve` then starts the IK from the
-    guess moved to first order along the independent coordinates' change (as
-    :meth:`MotionEvaluator.solve_copies` does), two or three iterations instead of four
-    or five. A guess set directly (``guess = ...``) is used as it is."""
+    The closed-chain IK starts from ``guess`` as it is. Starting it from the guess moved
+    to first order along the independent coordinates' change (tried 2026-12-24: two or
+    three kinematics passes instead of four or five) changed where the stages end on the
+    child's gait: its feasibility stage ended where a leg could not reach (penalty 23.9
+    instead of 0.0014). There the IK leaves a residual to a damped least-squares solve,
+    the gradient is not the objective's (measured: 400 times its finite differences), and
+    the criterion stage could not take a step."""
 
     grid: Grid
     targets: ContactTargets
     dependent: np.ndarray  # (T, n) bool
     guess: np.ndarray  # (T, n)
-    guess_state: State | None = None
     cache: dict = field(default_factory=dict)  # what depends on the grid alone
 
     @property
@@ -62,7 +63,6 @@ class EvalGrid:
         """Warm-start the closed-chain IK from ``state`` (a :meth:`MotionEvaluator.solve`
         result on this grid)."""
         self.guess = state.q.copy()
-        self.guess_state = state
 
 
 @dataclass(frozen=True)
@@ -197,31 +197,12 @@ class MotionEvaluator:
         if guess is not None:
             dep = g.dependent[rows]
             q0[dep] = guess[dep]
-        else:
-            q0 = self._predicted(g, rows, q0, targets)
         q, residual, Jall = closed_chain_positions(self.layout.model, self.layout.chains, q0,
                                                    targets, jacobian_bodies=self._bodies)
         J, JL = self._split(Jall)
         r = closed_chain_rates(self.layout.model, self.layout.chains, q, z[1], z[2],
                                targets, jacobian=J, residual=residual)
         return State(q, r.qd, r.qdd, residual, r.jacobian, r.bias, r.damping, JL)
-
-    def _predicted(self, g: EvalGrid, rows: np.ndarray, q0: np.ndarray,
-                   targets: ContactTargets) -> np.ndarray:
-        """``q0`` (F, n) (the independent coordinates set, the guess in the dependent
-        ones) with the dependent ones moved to first order along the change of the
-        independent ones from ``g.guess_state`` (``J_D dq_D = -J_I dq_I``); ``q0`` as it
-        is where the guess is not that state's."""
-        st = g.guess_state
-        if st is None or st.jacobian is None or not np.array_equal(st.q, g.guess):
-            return q0
-        move = q0 - st.q[rows]
-        move[g.dependent[rows]] = 0.0
-        if not np.any(move):
-            return q0
-        response = dependent_velocities(self.layout.chains, st.jacobian[rows], move,
-                                        targets._replace_velocity(0.0), st.damping[rows])
-        return q0 + response - move
 
     def _split(self, Jall: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The contact bodies' and the load bodies' Jacobians from those of
