@@ -37,7 +37,8 @@ from ..errors import Cancelled
 from ..progress import CancelToken, ProgressCallback, no_progress
 from .objective import STABILITY_PULL, Objective, StabilityConstraints
 
-__all__ = ["STALL", "StageReport", "run_gauss_newton", "run_projection", "run_stage"]
+__all__ = ["RESTARTS", "STALL", "StageReport", "run_gauss_newton", "run_projection", "run_stage",
+           "run_with_restarts"]
 
 #: The criterion stage ends when five iterations improved the objective by less than
 #: this fraction of its starting value.
@@ -349,3 +350,54 @@ class _Iterates:
 
 class _GoalReached(Exception):
     """Ends :func:`run_gauss_newton` once its goal holds."""
+
+
+#: Fresh BFGS runs after a loss of precision, at most (:func:`run_with_restarts`).
+RESTARTS = 4
+
+
+def run_with_restarts(objective: Objective, x0: np.ndarray, *, max_iterations: int = 100,
+                      restarts: int = RESTARTS, stall: float = STALL,
+                      hess_inv0: np.ndarray | None = None, **options) -> StageReport:
+    """:func:`run_stage`, started again from where BFGS lost precision.
+
+    scipy's BFGS ends with "precision loss" when its line search fails, which on these
+    objectives means its inverse-Hessian estimate has gone stale, not that the point is
+    a minimum: measured 2026-12-24 on the paper's child walking (PCSA a tenth), the
+    criterion stage stopped at 0.113 of its start after 14 of 60 iterations; started
+    again from there with the identity it went on to 0.044. The later runs start from
+    the identity (``hess_inv0`` only for the first), share the iteration budget, and stop
+    when a run gains less than ``stall`` of the stage's starting value.
+
+    Parameters
+    ----------
+    objective, x0, max_iterations, hess_inv0, options
+        As :func:`run_stage`.
+    restarts : int
+        Fresh runs at most.
+    stall : float
+
+    Returns
+    -------
+    StageReport
+        The whole stage: iterations, evaluations and seconds summed, its message that of
+        the last run.
+    """
+    report = run_stage(objective, x0, max_iterations=max_iterations, hess_inv0=hess_inv0,
+                       stall=stall, **options)
+    left = max_iterations - report.iterations
+    for _ in range(restarts):
+        if "precision" not in report.message or left <= 0:
+            break
+        again = run_stage(objective, report.x, max_iterations=left, stall=stall, **options)
+        left -= max(again.iterations, 1)
+        gained = report.value_end - again.value_end
+        merged = StageReport(
+            report.stage, again.x if gained > 0 else report.x, report.value_start,
+            min(report.value_end, again.value_end), report.iterations + again.iterations,
+            report.evaluations + again.evaluations, report.seconds + again.seconds,
+            again.message, again.parts if gained > 0 else report.parts, again.extra)
+        report = merged
+        if gained < stall * abs(report.value_start):
+            break
+    return report

@@ -34,7 +34,7 @@ from .criteria import DEFAULT_CRITERION, SampleModel
 from .initial import fit_to_motion
 from .layout import build_layout, sample_times
 from .objective import Objective, StabilityConstraints
-from .optimise import StageReport, run_gauss_newton, run_projection, run_stage
+from .optimise import StageReport, run_gauss_newton, run_projection, run_stage, run_with_restarts
 from .phases import foot_chains, free_coordinates, support_phases, trunk_coordinates
 from .result import SynthesisResult, analyse_motion
 from .stabilise import stabilise_posture, zmp_distances
@@ -339,8 +339,9 @@ def synthesize(model: BodyModel, boundary: BoundaryConditions,
     crit.reference = max(crit.evaluate(x, gradient=False).parts["criterion"], 1e-12)
     crit.reset()
     h0 = crit.gauss_newton_inverse(x) if settings.gauss_newton else None
-    report = run_stage(crit, x, max_iterations=settings.max_iterations, gtol=settings.gtol,
-                       progress=progress, cancel=cancel, hess_inv0=h0)
+    report = run_with_restarts(crit, x, max_iterations=settings.max_iterations,
+                               gtol=settings.gtol, progress=progress, cancel=cancel,
+                               hess_inv0=h0)
     stages.append(report)
     x = report.x
     x_opt = x.copy()
