@@ -131,6 +131,35 @@ def test_free_boundary_accelerations(body) -> None:
     _check(Objective(evaluator, sm, grid, stage="criterion", reference=1.0), x, count=10)
 
 
+def test_gradient_at_a_nearly_straight_stance_knee(body) -> None:
+    """Where the landing leg's knee is 0.005 rad from straight at the foot-strike, its
+    closed chain's rates and accelerations vary on the scale of microns of pelvis height:
+    the per-sample derivatives of the values that move a foot down are central
+    differences (forward ones of 1e-6 put this gradient 6 % off its central
+    differences, as the paper's child's criterion stage's 11 %), on the switch grid and
+    on the samples alike; with the balance term."""
+    events = (GaitEvent(0.1, "right", "off"), GaitEvent(0.3, "right", "strike"))
+    evaluator, sm, grid, layout = _problem(body, "torque", events=events,
+                                           end_angles={"knee_angle_r": -5})
+    knee = body.coordinate_index("knee_angle_r")
+    seg = next(s for s in layout.segments if s.coordinate == body.coordinate_index("pelvis_ty"))
+    x = 0.05 * np.random.default_rng(9).normal(size=layout.n_unknowns)
+
+    def strike_knee(a):
+        x[seg.coefficients.start] = a
+        return evaluator.switch_state(layout.scale * x).q[1, knee]
+
+    lo, hi = -1.0, 1.0  # the knee straightens as the pelvis rises (a < 0)
+    assert strike_knee(lo) > -0.005 > strike_knee(hi)
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if strike_knee(mid) > -0.005 else (lo, mid)
+    assert strike_knee(hi) == pytest.approx(-0.005, abs=1e-4)
+    objective = Objective(evaluator, sm, grid, stage="criterion", reference=1.0,
+                          balance_weight=1.0)
+    _check(objective, x, count=x.size, rtol=1e-3)
+
+
 def test_gauss_newton_residual_jacobians(body) -> None:
     """The per-sample ZMP distances and penalties the Gauss-Newton stages use
     (StabilityConstraints) have the Jacobians of central differences, and their parts sum

@@ -22,7 +22,17 @@ motion as blind finite differences over every coefficient would.
 
 The step of the differences is ``1e-6 (1 + |z|)`` (rad, rad/s, rad/s^2 or m ...); the
 closed-chain IK is solved to 1e-12 for every copy, warm-started from the unperturbed
-solution, so the differences are not swamped by solver noise.
+solution, so the differences are not swamped by solver noise. The values of coordinates
+that move a foot down (the closed chain's dependent coordinates move with them) take
+central differences of a hundredth of that step instead, one more copy each: near a
+straight stance knee the dependent coordinates' rates and accelerations vary on the scale
+of the distance to full extension. On the paper's child at its foot-strike (knee 0.0057 rad
+from straight, 7 um of pelvis height from it; d knee / d pelvis_ty 389 rad/m, of its
+acceleration 1.27e7 rad/s^2 per m) the forward difference of 1.7e-6 m was 3 % off in
+the knee's derivative and 26 % in its acceleration's, and the criterion stage's
+gradient 11 % off its central differences; now 2e-6 (the copies' first-order error,
+``O(h^2)`` alike at ``+h`` and ``-h``, cancels; their IK error, at most 1e-12 in the
+feet's poses, stays below 1e-4 of a derivative of order one).
 """
 
 from __future__ import annotations
@@ -36,11 +46,14 @@ from .contact import full_state
 from .layout import BOUNDARY, SWITCH
 from .state import Copies, EvalGrid, MotionEvaluator, State
 
-__all__ = ["FD_STEP", "PerSample", "Perturbations", "gradient_through_basis",
-           "jacobian_through_basis", "moving_coordinates", "per_sample", "perturbations",
-           "sample_jacobians", "switch_sensitivity"]
+__all__ = ["CENTRAL_FRACTION", "FD_STEP", "PerSample", "Perturbations",
+           "gradient_through_basis", "jacobian_through_basis", "moving_coordinates",
+           "per_sample", "perturbations", "sample_jacobians", "switch_sensitivity"]
 
 FD_STEP = 1e-6
+#: The central differences' step of the values that move a foot down, as a fraction of
+#: the forward differences' (see the module docstring).
+CENTRAL_FRACTION = 0.01
 
 
 @dataclass
@@ -116,7 +129,8 @@ def perturbations(coords: np.ndarray, z: np.ndarray, step: float = FD_STEP) -> P
 def per_sample(evaluator: MotionEvaluator, g: EvalGrid, z: np.ndarray, base: State,
                outputs: Callable, coords: np.ndarray | None = None,
                step: float = FD_STEP) -> PerSample:
-    """Outputs at the base rows and their forward-difference derivatives in ``z``.
+    """Outputs at the base rows and their finite-difference derivatives in ``z``
+    (forward; central for the values that move a foot down, see the module docstring).
 
     Parameters
     ----------
@@ -136,27 +150,40 @@ def per_sample(evaluator: MotionEvaluator, g: EvalGrid, z: np.ndarray, base: Sta
     pert = perturbations(coords, z, step)
     T, n = base.q.shape
     cc = coords[pert.rows, pert.slots]
-    copies = evaluator.solve_copies(g, base, Copies(pert.rows, pert.kinds, cc, pert.steps))
-    rows_all = np.concatenate([np.arange(T), pert.rows])
+    # values that move a foot down: central differences of CENTRAL_FRACTION of the step
+    # (the module docstring); their copies at +h are pert's own, those at -h come last
+    mirror = np.flatnonzero((pert.kinds == 0) & (evaluator.moves_foot[cc]
+                                                 & g.targets.contact[pert.rows]).any(axis=1))
+    steps = pert.steps.copy()
+    steps[mirror] *= CENTRAL_FRACTION
+    c_rows = np.concatenate([pert.rows, pert.rows[mirror]])
+    copies = evaluator.solve_copies(g, base, Copies(
+        c_rows, np.concatenate([pert.kinds, pert.kinds[mirror]]),
+        np.concatenate([cc, cc[mirror]]), np.concatenate([steps, -steps[mirror]])))
+    rows_all = np.concatenate([np.arange(T), c_rows])
     q = np.concatenate([base.q, copies.q])
     qd = np.concatenate([base.qd, copies.qd])
     qdd = np.concatenate([base.qdd, copies.qdd])
     residual = np.concatenate([base.residual, copies.residual])
     full = full_state(evaluator.layout.model, q, qd, qdd)
     load = np.concatenate([base.load_jacobian, copies.load_jacobian])
-    base_of = np.concatenate([np.arange(T), pert.rows])
+    base_of = rows_all
     is_base = np.zeros(base_of.size, dtype=bool)
     is_base[:T] = True
     out = outputs(*full, g.targets.contact[rows_all], residual, load_jacobian=load,
                   copies=(base_of, is_base))
     values, derivative = {}, {}
-    P = coords.shape[1]
+    P, C = coords.shape[1], pert.rows.size
+    width = steps.copy()
+    width[mirror] *= 2.0
     for key, arr in out.items():
         arr = np.asarray(arr, dtype=float)
-        b, c = arr[:T], arr[T:]
+        b = arr[:T]
         values[key] = b
+        lower = b[pert.rows]
+        lower[mirror] = arr[T + C:]
         d = np.zeros((T, 3, P) + arr.shape[1:])
-        d[pert.rows, pert.kinds, pert.slots] = (c - b[pert.rows]) / pert.steps.reshape(
+        d[pert.rows, pert.kinds, pert.slots] = (arr[T:T + C] - lower) / width.reshape(
             (-1,) + (1,) * (arr.ndim - 1))
         derivative[key] = d
     values["_state"] = base
