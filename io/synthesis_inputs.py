@@ -200,34 +200,11 @@ def analysis_source(analysis, capture) -> MotionSource:
         model=analysis.model, times=kin.times, q=kin.q, qd=kin.qd, qdd=kin.qdd,
         events=tuple(capture.events), contacts=tuple(analysis.ground.contacts),
         loads=tuple(capture.external_loads),
-        floor=(analysis.settings.ground_height if analysis.settings.ground_height is not None
-               else plates_floor(analysis.model, capture)),
+        # the analysis' floor: the plates' surface where there are plates (their corners,
+        # or an OpenSim GRF file's centres of pressure: core.pipeline._ground_height),
+        # or the ground height it was given
+        floor=float(analysis.balance.ground_height) if capture.force_plates else None,
         notes=notes + tuple(analysis.warnings))
-
-
-def plates_floor(model: BodyModel, capture) -> float | None:
-    """The capture's floor: its force plates' surface along the model's up, m (None
-    without plates).
-
-    From the plates' corners, or for the plates of an OpenSim GRF file (no corners) from
-    their centres of pressure (:func:`~musclemotion.core.external_loads.plates_floor_height`).
-    Not the analysis' ground height, which without corners is the lowest sole point of the
-    analysed frames: on OpenSim's gait2354 walk a fitted toe pushing off 1.9 cm below the
-    plates' surface (-0.0265 m against -0.0075 m), so that the stance foot's sole points,
-    on the plates, stood 2.6-3.5 cm above that floor, most beyond the 3 cm contact
-    tolerance, and its support polygon shrank to its two toe points in mid and late stance
-    (the captured motion's ZMP inside it at 19 % of the frames of 0.7-1.2 s, 84 % on the
-    plates' surface; the synthesis' at 55 % with the default settings, 100 % on the
-    plates' surface). A ground height the analysis was given is kept.
-    """
-    if not capture.force_plates:
-        return None
-    from musclemotion.core.axes import convert_capture
-    from musclemotion.core.external_loads import plates_floor_height
-    from musclemotion.core.zmp import up_vector
-
-    plates = convert_capture(capture, up=model.up_axis, forward="X").force_plates
-    return plates_floor_height(plates, up_vector(model))
 
 
 def synthesis_inputs_from_source(source: MotionSource, t_from: float, t_to: float, *,
