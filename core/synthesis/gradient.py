@@ -24,15 +24,22 @@ The step of the differences is ``1e-6 (1 + |z|)`` (rad, rad/s, rad/s^2 or m ...)
 closed-chain IK is solved to 1e-12 for every copy, warm-started from the unperturbed
 solution, so the differences are not swamped by solver noise. The values of coordinates
 that move a foot down (the closed chain's dependent coordinates move with them) take
-central differences of a hundredth of that step instead, one more copy each: near a
-straight stance knee the dependent coordinates' rates and accelerations vary on the scale
-of the distance to full extension. On the paper's child at its foot-strike (knee 0.0057 rad
+central differences of a hundredth of that step instead, one more copy each, where their
+closed chain is curved on the step's scale (:func:`curvature`: the copy's second-order
+move over its first-order one, the forward difference's relative error, above
+:data:`CURVATURE_LIMIT`, 1e-4; the accelerations' error is about ten times the
+positions', so about 1e-3 there): near a straight stance knee the dependent
+coordinates' rates and accelerations vary on the scale of the distance to full
+extension. On the paper's child at its foot-strike (knee 0.0057 rad
 from straight, 7 um of pelvis height from it; d knee / d pelvis_ty 389 rad/m, of its
 acceleration 1.27e7 rad/s^2 per m) the forward difference of 1.7e-6 m was 3 % off in
 the knee's derivative and 26 % in its acceleration's, and the criterion stage's
 gradient 11 % off its central differences; now 2e-6 (the copies' first-order error,
 ``O(h^2)`` alike at ``+h`` and ``-h``, cancels; their IK error, at most 1e-12 in the
-feet's poses, stays below 1e-4 of a derivative of order one).
+feet's poses, stays below 1e-4 of a derivative of order one). Elsewhere the forward
+differences stand (measured 2026-12-24 on the benchmark's squat, knees 70 to 8 degrees:
+the largest curvature 1.8e-4, at 4 of 156 copies, the rest below 1e-5; the gradient
+within 1e-6 of all-central differences' and 213 instead of 289 ms an evaluation).
 """
 
 from __future__ import annotations
@@ -46,11 +53,15 @@ from .contact import full_state
 from .layout import BOUNDARY, SWITCH
 from .state import Copies, EvalGrid, MotionEvaluator, State
 
-__all__ = ["CENTRAL_FRACTION", "FD_STEP", "PerSample", "Perturbations",
+__all__ = ["CENTRAL_FRACTION", "CURVATURE_LIMIT", "FD_STEP", "PerSample", "Perturbations",
            "gradient_through_basis", "jacobian_through_basis", "moving_coordinates",
            "per_sample", "perturbations", "sample_jacobians", "switch_sensitivity"]
 
 FD_STEP = 1e-6
+#: Copies of the values that move a foot down whose closed chain's second-order move is
+#: more than this fraction of the first-order one (:func:`curvature`) take central
+#: differences (see the module docstring).
+CURVATURE_LIMIT = 1e-4
 #: The central differences' step of the values that move a foot down, as a fraction of
 #: the forward differences' (see the module docstring).
 CENTRAL_FRACTION = 0.01
@@ -130,7 +141,8 @@ def per_sample(evaluator: MotionEvaluator, g: EvalGrid, z: np.ndarray, base: Sta
                outputs: Callable, coords: np.ndarray | None = None,
                step: float = FD_STEP) -> PerSample:
     """Outputs at the base rows and their finite-difference derivatives in ``z``
-    (forward; central for the values that move a foot down, see the module docstring).
+    (forward; central for the values that move a foot down where its closed chain is
+    curved, see the module docstring).
 
     Parameters
     ----------
@@ -150,16 +162,22 @@ def per_sample(evaluator: MotionEvaluator, g: EvalGrid, z: np.ndarray, base: Sta
     pert = perturbations(coords, z, step)
     T, n = base.q.shape
     cc = coords[pert.rows, pert.slots]
-    # values that move a foot down: central differences of CENTRAL_FRACTION of the step
-    # (the module docstring); their copies at +h are pert's own, those at -h come last
-    mirror = np.flatnonzero((pert.kinds == 0) & (evaluator.moves_foot[cc]
-                                                 & g.targets.contact[pert.rows]).any(axis=1))
+    copies = evaluator.solve_copies(g, base, Copies(pert.rows, pert.kinds, cc, pert.steps))
+    # values that move a foot down where the closed chain is curved on the step's scale:
+    # central differences of CENTRAL_FRACTION of the step (the module docstring); their
+    # copies at +h replace pert's own, those at -h come last
+    moved = np.flatnonzero((pert.kinds == 0) & (evaluator.moves_foot[cc]
+                                                & g.targets.contact[pert.rows]).any(axis=1))
+    mirror = moved[curvature(base.q[pert.rows[moved]], copies.q[moved],
+                             copies.linear[moved]) > CURVATURE_LIMIT]
     steps = pert.steps.copy()
     steps[mirror] *= CENTRAL_FRACTION
     c_rows = np.concatenate([pert.rows, pert.rows[mirror]])
-    copies = evaluator.solve_copies(g, base, Copies(
-        c_rows, np.concatenate([pert.kinds, pert.kinds[mirror]]),
-        np.concatenate([cc, cc[mirror]]), np.concatenate([steps, -steps[mirror]])))
+    if mirror.size:
+        fine = evaluator.solve_copies(g, base, Copies(
+            np.tile(pert.rows[mirror], 2), np.zeros(2 * mirror.size, dtype=int),
+            np.tile(cc[mirror], 2), np.concatenate([steps[mirror], -steps[mirror]])))
+        copies = _joined(copies, mirror, fine)
     rows_all = np.concatenate([np.arange(T), c_rows])
     q = np.concatenate([base.q, copies.q])
     qd = np.concatenate([base.qd, copies.qd])
@@ -189,6 +207,39 @@ def per_sample(evaluator: MotionEvaluator, g: EvalGrid, z: np.ndarray, base: Sta
     values["_state"] = base
     values["_full"] = tuple(f[:T] for f in full)
     return PerSample(values, derivative)
+
+
+def curvature(q_base: np.ndarray, q: np.ndarray, q_linear: np.ndarray) -> np.ndarray:
+    """How far perturbed copies' closed-chain positions are from linear in their step (F,):
+    ``max_j |q_j - q_linear_j| / max_j |q_linear_j - q_base_j|``, the second-order part of
+    the move over its first-order part, which is the forward difference's relative error
+    in the derivative (``h q''/2`` over ``q'``). Zero for copies whose positions are
+    linear in the step (no closed chain moved).
+
+    Parameters
+    ----------
+    q_base, q, q_linear : ndarray, shape (F, n)
+        The base rows' positions, the copies' solved positions and their first-order
+        prediction (:attr:`.state.State.linear`), rad or m.
+    """
+    first = np.abs(q_linear - q_base).max(axis=1, initial=0.0)
+    second = np.abs(q - q_linear).max(axis=1, initial=0.0)
+    return np.where(first > 0.0, second / np.where(first > 0.0, first, 1.0), 0.0)
+
+
+def _joined(copies: State, at: np.ndarray, fine: State) -> State:
+    """``copies`` with the rows ``at`` replaced by the first half of ``fine``'s rows and its
+    second half appended (the fields :func:`per_sample` uses)."""
+    m = at.size
+
+    def join(a, b):
+        a = a.copy()
+        a[at] = b[:m]
+        return np.concatenate([a, b[m:]])
+
+    return State(join(copies.q, fine.q), join(copies.qd, fine.qd),
+                 join(copies.qdd, fine.qdd), join(copies.residual, fine.residual),
+                 load_jacobian=join(copies.load_jacobian, fine.load_jacobian))
 
 
 def switch_sensitivity(evaluator: MotionEvaluator, coefficients: np.ndarray):

@@ -71,7 +71,10 @@ class State:
     ones are completed by :func:`.contact.full_state`), the closed-chain residual (T,),
     and the contact bodies' Jacobians (T, n_f, 6, n), velocity products (T, n_f, 6) and
     rate damping (T,) they were solved with, and the feet's load bodies' Jacobians
-    (T, n_f, 6, n)."""
+    (T, n_f, 6, n). For perturbed copies (:meth:`MotionEvaluator.solve_copies`),
+    ``linear`` (T, n) holds the positions to first order in the step (the base's plus
+    the closed chain's linear response), ``q`` where the copy's positions were not
+    solved again."""
 
     q: np.ndarray
     qd: np.ndarray
@@ -81,6 +84,7 @@ class State:
     bias: np.ndarray | None = None
     damping: np.ndarray | None = None
     load_jacobian: np.ndarray | None = None
+    linear: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -226,6 +230,7 @@ class MotionEvaluator:
         J, bias, damping = base.jacobian[r].copy(), base.bias[r].copy(), base.damping[r].copy()
         JL = base.load_jacobian[r].copy()
         idx = np.arange(C)
+        linear = None
         for kind, arr in enumerate((q, qd, qdd)):
             sel = k == kind
             arr[idx[sel], c[sel]] += copies.steps[sel]
@@ -241,6 +246,7 @@ class MotionEvaluator:
             move[np.arange(pos.size), c[pos]] = copies.steps[pos]
             q[pos] = dependent_velocities(chains, J[pos], move, sub._replace_velocity(0.0),
                                           damping[pos]) - move + q[pos]
+            linear = q.copy()
             q[pos], residual[pos], Jall = closed_chain_positions(
                 model, chains, q[pos], sub, jacobian_bodies=self._bodies)
             J[pos], JL[pos] = self._split(Jall)
@@ -256,7 +262,8 @@ class MotionEvaluator:
         if moved.size:
             qdd[moved] = dependent_accelerations(chains, J[moved], bias[moved], qdd[moved],
                                                  targets.take(moved), damping[moved])
-        return State(q, qd, qdd, residual, J, bias, damping, JL)
+        return State(q, qd, qdd, residual, J, bias, damping, JL,
+                     q.copy() if linear is None else linear)
 
     def switch_state(self, coefficients: np.ndarray) -> State | None:
         """The closed-chain state at the contact events (None without events).
