@@ -26,6 +26,7 @@ import numpy as np
 from ..progress import CancelToken
 from .criteria import SampleModel
 from .gradient import (
+    PerSample,
     gradient_through_basis,
     moving_coordinates,
     per_sample,
@@ -35,13 +36,17 @@ from .gradient import (
 from .state import EvalGrid, MotionEvaluator
 from .support import smooth_signed_distance, support_margin
 
-__all__ = ["Evaluation", "Objective", "STABILITY_PULL", "ZMP_STEP", "zmp_support_distance"]
+__all__ = ["Evaluation", "Objective", "SQUARE_ROOT_FLOOR", "STABILITY_PULL", "ZMP_STEP",
+           "inverse_hessian", "zmp_support_distance"]
 
 STABILITY_PULL = 1e-3
 #: Step of the central differences of the smooth ZMP distance in the ZMP, m
 #: (:func:`zmp_support_distance`).
 ZMP_STEP = 1e-5
 MAX_FIRST_STEP = 2.0  # optimiser units (0.05 rad or 0.01 m each)
+#: Added under the square roots of the penalties and stability values
+#: (:meth:`Objective.least_squares`), so that their derivatives stay finite.
+SQUARE_ROOT_FLOOR = 1e-12
 
 
 @dataclass
@@ -157,6 +162,8 @@ class Objective:
         if self._want_residuals:
             self._residual_pass = (ps, (sw_coords, sw_deriv) if sw_deriv is not None
                                    else None)
+        else:
+            self._residual_pass = None
         w = self.grid.grid.weights
         parts: dict = {}
         value = float(np.sum(w * ps.values["P"])) / self.duration
@@ -202,6 +209,32 @@ class Objective:
             self._cache.pop(next(iter(self._cache)))
         return result
 
+    def _residual_evaluation(self, x: np.ndarray) -> tuple[Evaluation, PerSample, tuple | None]:
+        """The evaluation at ``x`` with the per-sample residuals and their derivatives
+        (:meth:`.criteria.SampleModel.residuals`), and the switch states' sensitivity; the
+        last one is kept, so that the Gauss-Newton inverse and a least-squares step at
+        the same point share one pass."""
+        x = np.asarray(x, dtype=float)
+        key = x.tobytes()
+        if self._residual_pass is not None and self._residual_pass[0] == key:
+            return self._residual_pass[1:]
+        self._cache.pop(key, None)
+        self._want_residuals = True
+        try:
+            evaluation = self.evaluate(x)
+        finally:
+            self._want_residuals = False
+        ps, switch = self._residual_pass
+        self._residual_pass = (key, evaluation, ps, switch)
+        return evaluation, ps, switch
+
+    def _residual_jacobians(self, ps: PerSample, switch, key: str) -> np.ndarray:
+        """``d output_t / dx`` (T, K, n_x) of the per-sample output ``key`` (T, K)."""
+        Z = sample_jacobians(self.evaluator, self.grid, self.coords, switch) * self.scale
+        # einsum, not a batched matmul: OpenBLAS's threads on a busy two-core machine
+        # took 208 ms for the squat's residuals against einsum's 35 ms (2026-12-24)
+        return np.einsum("tdpk,tdpc->tkc", ps.derivative[key], Z)
+
     def gauss_newton_inverse(self, x: np.ndarray) -> np.ndarray | None:
         """An initial inverse Hessian for BFGS: the Gauss-Newton approximation
         ``2 sum_t w_t J_t' J_t / J_ref`` of the criterion written as a sum of squares
@@ -212,36 +245,59 @@ class Objective:
         """
         if self.stage != "criterion" or self.samples.criterion == "muscle-work":
             return None
-        x = np.asarray(x, dtype=float)
-        # one pass gives the evaluation (cached for BFGS's start) and the residuals
-        self._cache.pop(x.tobytes(), None)
-        self._want_residuals = True
-        try:
-            evaluation = self.evaluate(x)
-        finally:
-            self._want_residuals = False
-        ps, switch = self._residual_pass
-        self._residual_pass = None
+        evaluation, ps, _switch = self._residual_evaluation(x)
         w = self.grid.grid.weights
-        Z = sample_jacobians(self.evaluator, self.grid, self.coords, switch) * self.scale
         if self.samples.criterion == "torque-change":
-            A = np.einsum("tdpk,tdpc->tkc", ps.derivative["tau"], Z)  # dtau_t / dx
+            A = self._residual_jacobians(ps, _switch, "tau")  # dtau_t / dx
             dt = np.diff(self.grid.times)
             A = (A[1:] - A[:-1]) / np.sqrt(dt)[:, None, None]
             H = 2.0 * np.einsum("tkc,tke->ce", A, A)
         else:
-            A = np.einsum("tdpk,tdpc->tkc", ps.derivative["r"], Z)  # dr_t / dx
+            A = self._residual_jacobians(ps, _switch, "r")  # dr_t / dx
             H = 2.0 * np.einsum("t,tkc,tke->ce", w, A, A)
-        H = 0.5 * (H + H.T) / self.reference
-        vals, vecs = np.linalg.eigh(H)
-        floor = 1e-4 * max(vals.max(initial=0.0), 1e-12)
-        inv = (vecs / np.maximum(vals, floor)) @ vecs.T
-        inv = 0.5 * (inv + inv.T)
-        # the first step, -inv g, is kept within MAX_FIRST_STEP units (a few degrees)
-        step = float(np.linalg.norm(inv @ evaluation.gradient))
-        if step > MAX_FIRST_STEP:
-            inv *= MAX_FIRST_STEP / step
-        return inv
+        return inverse_hessian(0.5 * (H + H.T) / self.reference, evaluation.gradient)
+
+    def least_squares(self, x: np.ndarray) -> tuple[Evaluation, np.ndarray, np.ndarray] | None:
+        """The criterion stage's objective as a sum of squares, ``f(x) = |r(x)|^2``, with
+        the Jacobian of ``r``: the criterion's residuals
+        (:meth:`.criteria.SampleModel.residuals`) times ``sqrt(w_t / J_ref)`` (torque
+        change: the torques' differences over ``sqrt(dt J_ref)``), and each sample's
+        penalties and (with a balance weight) stability value, both sums of squared
+        hinges, by their square roots ``sqrt(w_t P_t / duration)`` and
+        ``sqrt(b w_t s_t / S_unit)`` (as :func:`.optimise.run_gauss_newton` takes the
+        penalties; 1e-12 under the roots keeps their derivatives finite).
+
+        Returns
+        -------
+        (Evaluation, r (R,), J (R, n_x)), or None outside the criterion stage or for
+        the muscle work (not a sum of squares).
+        """
+        if self.stage != "criterion" or self.samples.criterion == "muscle-work":
+            return None
+        evaluation, ps, switch = self._residual_evaluation(x)
+        w = self.grid.grid.weights
+        v = ps.values
+        r, J = [], []
+        if self.samples.criterion == "torque-change":
+            dt = np.sqrt(np.diff(self.grid.times) * self.reference)[:, None]
+            A = self._residual_jacobians(ps, switch, "tau")
+            r.append(((v["tau"][1:] - v["tau"][:-1]) / dt).ravel())
+            J.append(((A[1:] - A[:-1]) / dt[..., None]).reshape(-1, A.shape[-1]))
+        else:
+            root_w = np.sqrt(w / self.reference)[:, None]
+            A = self._residual_jacobians(ps, switch, "r")
+            r.append((root_w * v["r"]).ravel())
+            J.append((root_w[..., None] * A).reshape(-1, A.shape[-1]))
+        roots = [("P", w / self.duration)]
+        if self.balance_weight:
+            roots.append(("s", self.balance_weight * w / self.unit_s))
+        for key, weight in roots:
+            root = np.sqrt(np.clip(v[key], 0.0, None) + SQUARE_ROOT_FLOOR)
+            dv = self._residual_jacobians(
+                PerSample(v, {key: ps.derivative[key][..., None]}), switch, key)[:, 0]
+            r.append(np.sqrt(weight) * root)
+            J.append((np.sqrt(weight) / (2.0 * root))[:, None] * dv)
+        return evaluation, np.concatenate(r), np.vstack(J)
 
     def accept(self, x: np.ndarray) -> Evaluation:
         """Make the solution at ``x`` (an accepted iterate) the closed-chain IK's starting
@@ -254,6 +310,21 @@ class Objective:
     def __call__(self, x: np.ndarray) -> tuple[float, np.ndarray]:
         ev = self.evaluate(x)
         return ev.value, ev.gradient
+
+
+def inverse_hessian(H: np.ndarray, gradient: np.ndarray) -> np.ndarray:
+    """BFGS's initial inverse Hessian from a Gauss-Newton Hessian ``H`` (n, n): its
+    eigenvalues floored at 1e-4 of the largest, scaled down where its first step
+    ``-inv gradient`` would exceed :data:`MAX_FIRST_STEP` (optimiser units)."""
+    vals, vecs = np.linalg.eigh(H)
+    floor = 1e-4 * max(vals.max(initial=0.0), 1e-12)
+    inv = (vecs / np.maximum(vals, floor)) @ vecs.T
+    inv = 0.5 * (inv + inv.T)
+    # the first step, -inv g, is kept within MAX_FIRST_STEP units (a few degrees)
+    step = float(np.linalg.norm(inv @ gradient))
+    if step > MAX_FIRST_STEP:
+        inv *= MAX_FIRST_STEP / step
+    return inv
 
 
 def zmp_support_distance(sm: SampleModel, q: np.ndarray, out, contact: np.ndarray,

@@ -35,10 +35,10 @@ from scipy.optimize import least_squares, minimize
 
 from ..errors import Cancelled
 from ..progress import CancelToken, ProgressCallback, no_progress
-from .objective import STABILITY_PULL, Objective, StabilityConstraints
+from .objective import STABILITY_PULL, Objective, StabilityConstraints, inverse_hessian
 
-__all__ = ["RESTARTS", "STALL", "StageReport", "run_gauss_newton", "run_projection", "run_stage",
-           "run_with_restarts"]
+__all__ = ["DAMPING", "MAX_DAMPING", "RESTARTS", "STALL", "StageReport", "run_gauss_newton",
+           "run_least_squares", "run_projection", "run_stage", "run_with_restarts"]
 
 #: The criterion stage ends when five iterations improved the objective by less than
 #: this fraction of its starting value.
@@ -86,7 +86,7 @@ class StageReport:
 def run_stage(objective: Objective, x0: np.ndarray, *, max_iterations: int = 100,
               gtol: float = 1e-4, stop=None, progress: ProgressCallback = no_progress,
               cancel: CancelToken | None = None, hess_inv0: np.ndarray | None = None,
-              stall: float = STALL) -> StageReport:
+              stall: float = STALL, stall_reference: float | None = None) -> StageReport:
     """Minimise ``objective`` by BFGS from ``x0``.
 
     Parameters
@@ -103,6 +103,8 @@ def run_stage(objective: Objective, x0: np.ndarray, *, max_iterations: int = 100
         The stage also ends when the objective fell by less than this fraction of its
         start over the last :data:`STALL_ITERATIONS` iterations (converged for every
         practical purpose, BFGS only creeping on).
+    stall_reference : float, optional
+        The value ``stall`` is a fraction of (default: the objective at ``x0``).
     stop : callable, optional
         ``stop(evaluation) -> bool``: ends the stage after an iteration where it is true
         (the stability stage stops once the ZMP is inside everywhere).
@@ -119,6 +121,7 @@ def run_stage(objective: Objective, x0: np.ndarray, *, max_iterations: int = 100
     evaluations0 = objective.evaluations
     state = {"iterations": 0, "message": ""}
     history = [start.value]
+    scale = abs(start.value if stall_reference is None else stall_reference)
 
     def callback(intermediate_result):
         state["iterations"] += 1
@@ -129,7 +132,7 @@ def run_stage(objective: Objective, x0: np.ndarray, *, max_iterations: int = 100
         ev = objective.accept(np.asarray(intermediate_result.x, dtype=float))
         history.append(ev.value)
         if (stall > 0 and len(history) > STALL_ITERATIONS
-                and history[-1 - STALL_ITERATIONS] - history[-1] < stall * abs(history[0])):
+                and history[-1 - STALL_ITERATIONS] - history[-1] < stall * scale):
             state["message"] = "stopped: converged (no further progress)"
             raise StopIteration
         if stop is not None:
@@ -358,8 +361,10 @@ RESTARTS = 4
 
 def run_with_restarts(objective: Objective, x0: np.ndarray, *, max_iterations: int = 100,
                       restarts: int = RESTARTS, stall: float = STALL,
-                      hess_inv0: np.ndarray | None = None, **options) -> StageReport:
-    """:func:`run_stage`, started again from where BFGS lost precision.
+                      hess_inv0: np.ndarray | None = None, least_squares: bool = False,
+                      **options) -> StageReport:
+    """:func:`run_stage`, started again from where BFGS lost precision; with
+    ``least_squares``, Levenberg-Marquardt first (:func:`run_least_squares`).
 
     scipy's BFGS ends with "precision loss" when its line search fails, which on these
     objectives means its inverse-Hessian estimate has gone stale, not that the point is
@@ -369,6 +374,16 @@ def run_with_restarts(objective: Objective, x0: np.ndarray, *, max_iterations: i
     the identity (``hess_inv0`` only for the first), share the iteration budget, and stop
     when a run gains less than ``stall`` of the stage's starting value.
 
+    After Levenberg-Marquardt, BFGS starts from its end with its last Gauss-Newton
+    Hessian (``hess_inv0`` is not used) and stalls on the stage's starting value, so that
+    the stage still ends with BFGS's convergence test. Measured 2026-12-24 on the
+    benchmark's squat (muscle action, one BLAS thread): BFGS alone took 45 iterations (49
+    evaluations) to 0.2412 of the start, the row 12.4-14.5 s and J 1.706 after the
+    stabilisation; Levenberg-Marquardt then BFGS 18 iterations (27 evaluations) to
+    0.2389, the row 7.4-7.8 s, but J 2.296 after the stabilisation (which does not see
+    the criterion; other stopping rules gave 0.2376-0.2388 and J 1.68-1.90): not the
+    default.
+
     Parameters
     ----------
     objective, x0, max_iterations, hess_inv0, options
@@ -376,6 +391,9 @@ def run_with_restarts(objective: Objective, x0: np.ndarray, *, max_iterations: i
     restarts : int
         Fresh runs at most.
     stall : float
+    least_squares : bool
+        Levenberg-Marquardt first where ``objective.least_squares`` gives residuals (at
+        most half the iterations; see above).
 
     Returns
     -------
@@ -383,21 +401,135 @@ def run_with_restarts(objective: Objective, x0: np.ndarray, *, max_iterations: i
         The whole stage: iterations, evaluations and seconds summed, its message that of
         the last run.
     """
-    report = run_stage(objective, x0, max_iterations=max_iterations, hess_inv0=hess_inv0,
-                       stall=stall, **options)
+    first = None
+    if least_squares and hasattr(objective, "least_squares"):
+        first = run_least_squares(objective, x0, max_iterations=max(max_iterations // 2, 1),
+                                  stall=LEAST_SQUARES_STALL * stall / STALL,
+                                  progress=options.get("progress", no_progress),
+                                  cancel=options.get("cancel"))
+    reference = None
+    if first is not None:
+        x0, hess_inv0, reference = first.x, first.extra["hess_inv"], first.value_start
+    report = run_stage(objective, x0, max_iterations=max_iterations - _iterations(first),
+                       hess_inv0=hess_inv0, stall=stall, stall_reference=reference, **options)
+    if first is not None:
+        report = _merged(first, report, report)
     left = max_iterations - report.iterations
     for _ in range(restarts):
         if "precision" not in report.message or left <= 0:
             break
-        again = run_stage(objective, report.x, max_iterations=left, stall=stall, **options)
+        again = run_stage(objective, report.x, max_iterations=left, stall=stall,
+                          stall_reference=reference, **options)
         left -= max(again.iterations, 1)
         gained = report.value_end - again.value_end
-        merged = StageReport(
-            report.stage, again.x if gained > 0 else report.x, report.value_start,
-            min(report.value_end, again.value_end), report.iterations + again.iterations,
-            report.evaluations + again.evaluations, report.seconds + again.seconds,
-            again.message, again.parts if gained > 0 else report.parts, again.extra)
-        report = merged
+        report = _merged(report, again, again if gained > 0 else report)
         if gained < stall * abs(report.value_start):
             break
     return report
+
+
+def _iterations(report: StageReport | None) -> int:
+    return 0 if report is None else report.iterations
+
+
+def _merged(first: StageReport, then: StageReport, best: StageReport) -> StageReport:
+    """One report of two runs in turn, ending at ``best``'s point (one of the two)."""
+    return StageReport(
+        first.stage, best.x, first.value_start, min(first.value_end, then.value_end),
+        first.iterations + then.iterations, first.evaluations + then.evaluations,
+        first.seconds + then.seconds, then.message, best.parts, then.extra)
+
+
+#: Levenberg-Marquardt's starting damping (times the diagonal of J'J), and its bound: a
+#: damping above it means no step reduces the objective.
+DAMPING = 1e-3
+MAX_DAMPING = 1e10
+#: Levenberg-Marquardt ends when a kept step gains less than this fraction of the
+#: starting value (BFGS's stall rate: :data:`STALL` over :data:`STALL_ITERATIONS`).
+LEAST_SQUARES_STALL = STALL / STALL_ITERATIONS
+
+
+def _gram(J: np.ndarray) -> np.ndarray:
+    """``J'J`` (n, n) of a tall ``J`` (R, n), by einsum rather than BLAS: OpenBLAS's
+    threads on a busy two-core machine took 160 ms for J (5000, 72) against einsum's 25 ms
+    (one thread: 4 ms; measured 2026-12-24)."""
+    return np.einsum("ij,ik->jk", J, J)
+
+
+def run_least_squares(objective: Objective, x0: np.ndarray, *, max_iterations: int = 30,
+                      stall: float = LEAST_SQUARES_STALL, progress: ProgressCallback = no_progress,
+                      cancel: CancelToken | None = None) -> StageReport | None:
+    """Minimise ``f = |r|^2`` (:meth:`.objective.Objective.least_squares`) by
+    Levenberg-Marquardt from ``x0``.
+
+    Each step solves ``(J'J + lambda diag(J'J)) d = -J'r`` (Marquardt's scaling) and is
+    kept where the objective falls, the damping then shrinking by Nielsen's rule
+    (``max(1/3, 1 - (2 rho - 1)^3)`` for the ratio ``rho`` of the actual to the
+    predicted fall), doubling (then quadrupling ...) after a failed step. Every trial
+    is a full evaluation (value and Jacobian): most steps are kept. The run ends after
+    ``max_iterations`` kept steps, when a kept step gains less than ``stall`` of the
+    starting value, when its model predicts a fall below 1e-14 of the value, or when no
+    step reduces it (damping above :data:`MAX_DAMPING`; at most ``2 max_iterations``
+    trials).
+
+    Returns
+    -------
+    StageReport or None
+        None where the objective is not a sum of squares. Its ``extra`` holds
+        ``hess_inv``, BFGS's starting inverse Hessian from the last ``2 J'J``
+        (:func:`.objective.inverse_hessian`), and ``history``.
+
+    Raises
+    ------
+    Cancelled
+    """
+    cancel = cancel or objective.cancel
+    began = time.perf_counter()
+    x = np.array(x0, dtype=float)
+    evaluations0 = objective.evaluations
+    start = objective.least_squares(x)
+    if start is None or x.size == 0:
+        return None
+    objective.accept(x)
+    ev, r, J = start
+    f0 = ev.value
+    g, H = J.T @ r, _gram(J)
+    damping, grow = DAMPING, 2.0
+    history, iterations, message = [f0], 0, "iteration limit reached"
+    for _ in range(2 * max_iterations):
+        if iterations >= max_iterations:
+            break
+        if cancel.cancelled:
+            raise Cancelled()
+        diag = np.maximum(np.diag(H), 1e-12 * max(float(np.max(np.diag(H))), 1e-300))
+        step = -np.linalg.solve(H + damping * np.diag(diag), g)
+        predicted = -(2.0 * g @ step + step @ H @ step)
+        if predicted <= 1e-14 * abs(ev.value):
+            message = "converged: the model predicts no gain"
+            break
+        trial = objective.least_squares(x + step)
+        fall = ev.value - trial[0].value if np.isfinite(trial[0].value) else -np.inf
+        rho = fall / predicted if predicted > 0 else -1.0
+        if rho <= 1e-4:
+            damping *= grow
+            grow *= 2.0
+            if damping > MAX_DAMPING:
+                message = "converged: no step reduces the objective"
+                break
+            continue
+        x = x + step
+        ev, r, J = trial
+        g, H = J.T @ r, _gram(J)
+        objective.accept(x)
+        iterations += 1
+        history.append(ev.value)
+        progress(iterations, max_iterations, objective.stage)
+        damping *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+        grow = 2.0
+        if fall < stall * abs(f0):
+            message = "converged (no further progress)"
+            break
+    return StageReport(objective.stage, x, f0, ev.value, iterations,
+                       objective.evaluations - evaluations0, time.perf_counter() - began,
+                       "Levenberg-Marquardt: " + message, ev.parts,
+                       {"hess_inv": inverse_hessian(2.0 * H, ev.gradient), "history": history})
