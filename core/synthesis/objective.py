@@ -34,7 +34,7 @@ from .gradient import (
     switch_sensitivity,
 )
 from .state import EvalGrid, MotionEvaluator
-from .support import smooth_signed_distance, support_margin
+from .support import support_distance, support_function, support_margin
 
 __all__ = ["Evaluation", "Objective", "SQUARE_ROOT_FLOOR", "STABILITY_PULL", "ZMP_STEP",
            "inverse_hessian", "zmp_support_distance"]
@@ -341,27 +341,31 @@ def zmp_support_distance(sm: SampleModel, q: np.ndarray, out, contact: np.ndarra
     the forward difference of the exact distance is (its error is second order in the
     move, here third in the differences' step).
     """
-    def exact(rows, zmp):
+    def support(rows):
         sole = out.sole[rows]
-        return smooth_signed_distance(zmp, sole, sole @ sm.up, contact[rows][:, sm._owner],
-                                      sm.floor, sm.tolerance, sm.up)
+        return support_function(sole, sole @ sm.up, contact[rows][:, sm._owner], sm.floor,
+                                sm.tolerance, sm.up)
 
     F = q.shape[0]
     if copies is None:
-        return exact(np.arange(F), out.zmp)
+        return support_distance(out.zmp, support(np.arange(F)), sm.up)
     base_of, is_base = copies
     finite = np.isfinite(out.zmp).all(axis=1)
     same = (~is_base & (out.sole == out.sole[base_of]).all(axis=(1, 2)) & finite
             & finite[base_of] & (contact == contact[base_of]).all(axis=1))
     if not same.any():
-        return exact(np.arange(F), out.zmp)
-    other = np.flatnonzero(~same)
+        return support_distance(out.zmp, support(np.arange(F)), sm.up)
+    other = np.flatnonzero(~same)  # the base rows among them
     bases = np.unique(base_of[same])
     axes = _horizontal_axes(sm.up)  # (2, 3)
     steps = ZMP_STEP * np.array([[1.0], [-1.0]])[:, None, :, None] * axes[None, :, None, :]
     shifted = out.zmp[bases][None, None] + steps  # (2 signs, 2 axes, B, 3)
-    g_all = exact(np.concatenate([other, np.tile(bases, 4)]),
-                  np.concatenate([out.zmp[other], shifted.reshape(-1, 3)]))
+    # the shifted ZMPs stand on their base rows' soles: one support function each
+    h = support(other)
+    at = np.empty(F, dtype=int)
+    at[other] = np.arange(other.size)
+    g_all = support_distance(np.concatenate([out.zmp[other], shifted.reshape(-1, 3)]),
+                             np.concatenate([h, np.tile(h[at[bases]], (4, 1))]), sm.up)
     g = np.empty(F)
     g[other] = g_all[:other.size]
     shift = g_all[other.size:].reshape(2, 2, bases.size)

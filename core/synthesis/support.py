@@ -37,7 +37,8 @@ import numpy as np
 
 from ..zmp import support_polygon
 
-__all__ = ["huber_ramp", "signed_distance", "smooth_signed_distance", "support_margin"]
+__all__ = ["huber_ramp", "signed_distance", "smooth_signed_distance", "support_distance",
+           "support_function", "support_margin"]
 
 _HUBER = 0.005  # m
 _DIRECTIONS = 128
@@ -145,17 +146,34 @@ def smooth_signed_distance(zmp: np.ndarray, points: np.ndarray, heights: np.ndar
     ndarray, shape (F,)
         m.
     """
-    up = np.asarray(up, dtype=float)
-    basis = _plane_basis(up)
+    return support_distance(zmp, support_function(points, heights, foot_down, floor,
+                                                  tolerance, up), up)
+
+
+def _directions() -> np.ndarray:
     angles = np.linspace(0.0, 2.0 * np.pi, _DIRECTIONS, endpoint=False)
-    u = np.stack([np.cos(angles), np.sin(angles)])  # (2, D)
-    p = np.asarray(points, dtype=float) @ basis.T  # (F, P, 2)
-    z = np.nan_to_num(np.asarray(zmp, dtype=float)) @ basis.T  # (F, 2)
+    return np.stack([np.cos(angles), np.sin(angles)])  # (2, D)
+
+
+def support_function(points: np.ndarray, heights: np.ndarray, foot_down: np.ndarray,
+                     floor: float, tolerance: float, up: np.ndarray) -> np.ndarray:
+    """The smooth support function of the sole points in :data:`_DIRECTIONS` horizontal
+    directions (F, D), m: the first half of :func:`smooth_signed_distance` (arguments
+    as there), which depends on the sole points alone."""
+    up = np.asarray(up, dtype=float)
+    p = np.asarray(points, dtype=float) @ _plane_basis(up).T  # (F, P, 2)
     lift = _LIFT_GAIN * huber_ramp(np.asarray(heights) - floor - tolerance + _HUBER)
-    proj = p @ u - lift[..., None]  # (F, P, D)
+    proj = p @ _directions() - lift[..., None]  # (F, P, D)
     proj = np.where(np.asarray(foot_down)[..., None], proj, -np.inf)
-    h = _soft_max(proj, axis=1, tau=_TEMPERATURE)  # (F, D)
-    return _soft_max(z @ u - h, axis=1, tau=_TEMPERATURE)
+    return _soft_max(proj, axis=1, tau=_TEMPERATURE)  # (F, D)
+
+
+def support_distance(zmp: np.ndarray, support: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """:func:`smooth_signed_distance` of ZMPs (F, 3) from their rows' support functions
+    (F, D) (:func:`support_function`), m, shape (F,)."""
+    z = np.nan_to_num(np.asarray(zmp, dtype=float)) @ _plane_basis(
+        np.asarray(up, dtype=float)).T  # (F, 2)
+    return _soft_max(z @ _directions() - support, axis=1, tau=_TEMPERATURE)
 
 
 def support_margin(g: np.ndarray, vertical_force: np.ndarray, margin: float) -> np.ndarray:
