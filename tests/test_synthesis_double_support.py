@@ -90,6 +90,21 @@ def test_the_muscles_share_the_load_cheaper_and_the_analysis_agrees(body):
     assert np.max(np.abs(analysed.activation - a_free)) < 0.02
 
 
+def test_the_knee_stops_at_straight_whichever_way_it_flexes(body):
+    """AAOS: knee extension 0. The built-in knee flexes negative (-120 to 10 degrees): its
+    range ends at 0; a knee that flexes positive (Rajagopal's, 0 to 140) keeps 0 to 140."""
+    from dataclasses import replace
+
+    knee = body.coordinate_index("knee_angle_r")
+    lo, hi = normal_ranges(body, np.array([knee]))
+    assert hi[0] == 0.0 and lo[0] == body.coordinates[knee].range[0]
+    coords = list(body.coordinates)
+    coords[knee] = replace(coords[knee], range=(0.0, np.radians(140.0)))
+    positive = replace(body, coordinates=tuple(coords))
+    lo, hi = normal_ranges(positive, np.array([knee]))
+    assert lo[0] == 0.0 and np.isclose(hi[0], np.radians(140.0))
+
+
 def test_normal_ranges_narrow_the_models_wide_ones(body):
     joints = np.array([body.coordinate_index(c) for c in ("ankle_angle_r", "hip_flexion_l",
                                                           "knee_angle_r", "lumbar_bending")])
@@ -97,9 +112,7 @@ def test_normal_ranges_narrow_the_models_wide_ones(body):
     assert np.allclose(np.degrees(lo), [-50.0, -30.0,
                                         np.degrees(body.coordinates[joints[2]].range[0]),
                                         -35.0])
-    assert np.allclose(np.degrees(hi), [30.0, 120.0,
-                                        np.degrees(body.coordinates[joints[2]].range[1]),
-                                        35.0])
+    assert np.allclose(np.degrees(hi), [30.0, 120.0, 0.0, 35.0])  # the knee: extension 0
     # the joint-range penalty charges the swing foot hanging at -80 deg, not at -40 deg
     q, feet = _standing(body, frames=1)
     sm = SampleModel(body, feet, 0.0, "torque", q_reference=q[0])

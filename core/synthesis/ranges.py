@@ -15,6 +15,7 @@ coordinate                AAOS normal range                        range, deg
 ``hip_flexion``           flexion 120, extension 30                -30 to 120
 ``hip_adduction``         adduction 30, abduction 45               -45 to 30
 ``hip_rotation``          internal 45, external 45                 -45 to 45
+``knee_angle``            flexion 135, extension 0                 model's to 0 (below)
 ``ankle_angle``           dorsiflexion 20-30, plantar flexion 50   -50 to 30 (see below)
 ``lumbar_extension``      thoracolumbar extension 25, flexion 80   -80 to 25
 ``lumbar_bending``        lateral flexion 35 each side             -35 to 35
@@ -23,7 +24,13 @@ coordinate                AAOS normal range                        range, deg
 
 Without them, minimum muscle action lets the swing foot hang at the ankle's +-90 degree
 limit (measured on the gait example: -82 degrees, where no muscle of the model resists).
-The knee keeps the model's range (AAOS gives flexion only). The ankle's dorsiflexion
+The knee's extension stops at 0 (AAOS: extension 0, flexion 135; the model's flexion
+range is kept, of either sign: gait2392's and the built-in knee flex negative,
+Rajagopal's positive). Without that stop, on the adult gait example (2026-12-24) minimum
+muscle action held the stance and landing knees up to 9 degrees past straight (their
+models allow 10), where the closed chain is nearly singular: 10 ms after the foot-strike
+the landing knee's IK solution went from -7.5 degrees to +7.2 and back to -5.1, and the ZMP
+spiked 13 cm outside the feet at that frame. The ankle's dorsiflexion
 stops at 30 degrees, the upper end of Kapandji's 20-30 (*The Physiology of the Joints*,
 vol. 2) rather than AAOS's 20, which is measured unloaded: a body leaning over its stance
 foot to keep its ZMP inside needed more than 20 on the kick-like test motion of
@@ -76,7 +83,12 @@ def normal_ranges(model: BodyModel, coordinates: np.ndarray) -> tuple[np.ndarray
         for suffix in ("_r", "_l"):
             if name.endswith(suffix):
                 name = name[: -len(suffix)]
-        if name in NORMAL_RANGES_DEG:
+        if name == "knee_angle":  # AAOS: extension 0; flexion is either sign by model
+            if -low[j] > high[j]:
+                high[j] = min(high[j], 0.0)
+            else:
+                low[j] = max(low[j], 0.0)
+        elif name in NORMAL_RANGES_DEG:
             lo, hi = np.radians(np.asarray(NORMAL_RANGES_DEG[name], dtype=float))
             low[j], high[j] = max(low[j], lo), min(high[j], hi)
             if low[j] > high[j]:  # a model whose range misses the normal one: keep its own
