@@ -55,6 +55,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="start the optimiser from the quintics, from the captured "
                         "motion between the frames, or from the better of the two by the "
                         "criterion (default auto)")
+    parser.add_argument("--bfgs-only", action="store_true",
+                        help="minimise the criterion by BFGS alone, as the paper (default: "
+                        "Levenberg-Marquardt first where the criterion is a sum of squares, "
+                        "BFGS finishing)")
     parser.add_argument("--out", type=Path, default=Path("synthesis"),
                         help="output folder (default ./synthesis)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -79,7 +83,8 @@ def run(args: argparse.Namespace) -> int:
     settings = SynthesisSettings(criterion=args.criterion, harmonics=args.harmonics,
                                  samples=args.samples, stabilise=not args.no_stabilise,
                                  max_iterations=args.max_iterations, initial=args.initial,
-                                 boundary_accelerations=held)
+                                 boundary_accelerations=held,
+                                 levenberg_marquardt=not args.bfgs_only)
     bar = ProgressBar("synthesize") if not args.quiet else None
     with cancel_on_interrupt() as cancel:
         try:

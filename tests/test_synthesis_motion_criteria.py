@@ -52,17 +52,18 @@ def _of(model, boundary, motion, **kw):
                            motion.contact, feet=boundary.feet, floor=boundary.floor, **kw)
 
 
-@pytest.mark.parametrize(("criterion", "balance_weight"), [
-    ("torque", 0.1),
-    ("muscle-action", 0.1),
-    # no balance term: the optimum leaves the support area, so the stability stage runs
-    # and the criterion value is that of the stabilised motion
-    ("muscle-action", 0.0),
+@pytest.mark.parametrize(("criterion", "balance_weight", "levenberg_marquardt"), [
+    ("torque", 0.1, True),
+    ("muscle-action", 0.1, True),
+    # no balance term, BFGS alone: the optimum leaves the support area, so the stability
+    # stage runs and the criterion value is that of the stabilised motion
+    ("muscle-action", 0.0, False),
 ])
-def test_the_optimisers_value_on_its_grid(model, squat, criterion, balance_weight) -> None:
-    result = synthesize(model, squat, SynthesisSettings(criterion=criterion,
-                                                        balance_weight=balance_weight,
-                                                        **SMALL))
+def test_the_optimisers_value_on_its_grid(model, squat, criterion, balance_weight,
+                                          levenberg_marquardt) -> None:
+    result = synthesize(model, squat, SynthesisSettings(
+        criterion=criterion, balance_weight=balance_weight,
+        levenberg_marquardt=levenberg_marquardt, **SMALL))
     if balance_weight == 0.0:
         assert [s.stage for s in result.stages][-1] == "stability"
     grid = result.grid_motion

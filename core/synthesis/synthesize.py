@@ -10,8 +10,9 @@
    on a grid of time samples with the contact events among them;
 4. starts from the quintics (or from a captured motion, :mod:`.initial`), first making the
    motion feasible where it is not (legs that cannot reach, a foot through the floor);
-5. minimises the criterion by BFGS (:mod:`.optimise`), from a Gauss-Newton estimate of the
-   inverse Hessian where the criterion is a sum of squares;
+5. minimises the criterion (:mod:`.optimise`): where it is a sum of squares, first by
+   Levenberg-Marquardt on its residuals, then by BFGS from a Gauss-Newton estimate of the
+   inverse Hessian (BFGS alone, as the paper, with ``levenberg_marquardt=False``);
 6. stabilises the optimal motion by minimising the integral of the stability value
    (section 4.3, by Gauss-Newton, :func:`.optimise.run_gauss_newton`) until the ZMP is
    inside the support area at every sample, and at every output time (the capture's
@@ -87,6 +88,15 @@ class SynthesisSettings:
     gauss_newton : bool
         Start BFGS from the Gauss-Newton inverse Hessian (the criteria that are sums of
         squares); else from the identity.
+    levenberg_marquardt : bool
+        Start the criterion stage with Levenberg-Marquardt on the criterion's residuals
+        (:func:`.optimise.run_least_squares`, the criteria that are sums of squares), BFGS
+        finishing from where it ends; else BFGS alone, as the paper. Measured 2026-12-24
+        (M = 3): the benchmark's 0.5 s squat rise under minimum muscle action in 35
+        evaluations instead of 55 (7.4-12 s against 12.5-16 s here), the adult gait's
+        criterion 89 against 206 (the pelvis 4.4 instead of 5.4 cm RMS from the
+        captured), the kick's 0.57 against 0.78; the squat's criterion after the
+        stabilisation 2.30 against 1.71, the child's 13633 against 11456.
     boundary_accelerations : {"free", "given"}
         The paper's trajectories meet the boundary positions and velocities; "free" leaves
         the accelerations at the two ends to the optimiser (unknowns of every coordinate
@@ -113,6 +123,7 @@ class SynthesisSettings:
     initial: str = "auto"
     frozen: tuple[str, ...] | None = None
     gauss_newton: bool = True
+    levenberg_marquardt: bool = True
     balance_weight: float = 0.1
     boundary_accelerations: str = "free"
     stability_evaluations: int = 60
@@ -248,6 +259,31 @@ def synthesize(model: BodyModel, boundary: BoundaryConditions,
     """
     settings = settings or SynthesisSettings()
     cancel = cancel or CancelToken()
+    options = {"reference": reference, "output_times": output_times, "landing": landing,
+               "progress": progress, "cancel": cancel}
+    result = _synthesize_once(model, boundary, settings, **options)
+    if result.motion.stability.inside.all() or not settings.levenberg_marquardt:
+        return result
+    # Levenberg-Marquardt's optimum could not be stabilised: BFGS alone, and the better
+    # of the two (fewer frames out, then the lower criterion)
+    plain = _synthesize_once(model, boundary, replace(settings, levenberg_marquardt=False),
+                             **options)
+
+    def score(r):
+        return (int((~r.motion.stability.inside).sum()), r.criterion_value)
+
+    best = min((result, plain), key=score)
+    note = ("the ZMP left the support area after Levenberg-Marquardt's optimum was "
+            f"stabilised ({score(result)[0]} frames); BFGS alone gave {score(plain)[0]}"
+            f"{': taken' if best is plain else ''}")
+    return replace(best, seconds=result.seconds + plain.seconds,
+                   warnings=tuple(w for w in best.warnings) + (note,))
+
+
+def _synthesize_once(model: BodyModel, boundary: BoundaryConditions,
+                     settings: SynthesisSettings, *, reference, output_times, landing,
+                     progress: ProgressCallback, cancel: CancelToken) -> SynthesisResult:
+    """:func:`synthesize` with the settings' optimiser, without the fallback."""
     began = time.perf_counter()
     warnings: list[str] = []
     feet = boundary.feet
@@ -341,7 +377,7 @@ def synthesize(model: BodyModel, boundary: BoundaryConditions,
     h0 = crit.gauss_newton_inverse(x) if settings.gauss_newton else None
     report = run_with_restarts(crit, x, max_iterations=settings.max_iterations,
                                gtol=settings.gtol, progress=progress, cancel=cancel,
-                               hess_inv0=h0)
+                               hess_inv0=h0, least_squares=settings.levenberg_marquardt)
     stages.append(report)
     x = report.x
     x_opt = x.copy()
