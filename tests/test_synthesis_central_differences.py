@@ -56,10 +56,11 @@ def _squat(model, knee_end):
 
 @pytest.mark.parametrize("knee_end", [8.0, 0.3])
 def test_forward_differences_where_the_chain_is_nearly_linear(monkeypatch, knee_end) -> None:
-    """A rise in double support: knees ending 8 degrees from straight leave nearly every
-    pelvis copy to forward differences, 0.3 degrees from straight makes the last samples'
-    central (where forward differences are off); either way the gradient is the
-    all-central one to 1e-5 of its largest entry."""
+    """A rise in double support: knees ending flexed 8 degrees leave nearly every pelvis
+    copy to forward differences; flexed 0.3 degrees (past the built-in leg's longest, at
+    1.8 degrees flexed, where the chain is singular) makes the last samples' central
+    (where forward differences are off); either way the gradient is the all-central one
+    to 1e-5 of its largest entry."""
     objective, layout = _squat(default_model(), knee_end)
     x = 0.05 * np.random.default_rng(2).normal(size=layout.n_unknowns)
     objective.accept(x)
