@@ -75,7 +75,8 @@ def test_gait_half_cycle_on_the_adult_body(reference) -> None:
 
 def test_command_line_writes_the_results(reference, tmp_path) -> None:
     """``musclemotion synthesize`` on OpenSim's IK result of the walking example: the
-    files, OpenSim's layout of synthesized.mot and the summary's fields."""
+    files, OpenSim's layout of synthesized.mot and the summary's fields; ``--bfgs-only``
+    reaches the settings (BFGS alone: no Levenberg-Marquardt stage)."""
     ik = reference / "gait2354_walk" / "opensim_4.6" / "ik.mot"
     model = reference / "gait2354_walk" / "subject01_simbody.osim"
     out = tmp_path / "out"
@@ -83,7 +84,7 @@ def test_command_line_writes_the_results(reference, tmp_path) -> None:
         [sys.executable, "-P", "-m", "musclemotion.cli.main", "synthesize", str(ik), "--model",
          str(model), "--from", "0.70", "--to", "1.0", "--criterion", "torque",
          "--harmonics", "1", "--samples", "7", "--max-iterations", "5", "--events",
-         "left:off@0.7867", "--quiet", "--out", str(out)],
+         "left:off@0.7867", "--bfgs-only", "--quiet", "--out", str(out)],
         capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert run.returncode == 0, run.stderr
     names = {p.name for p in out.iterdir()}
@@ -92,6 +93,7 @@ def test_command_line_writes_the_results(reference, tmp_path) -> None:
     for key in ("criterion_value", "iterations", "seconds", "boundary_adjustment_applied",
                 "zmp_inside_fraction", "S_before", "S_after"):
         assert key in summary
+    assert summary["settings"]["levenberg_marquardt"] is False
     lines = (out / "synthesized.mot").read_text().splitlines()
     assert "inDegrees=yes" in lines
     header = lines[lines.index("endheader") + 1].split("\t")
