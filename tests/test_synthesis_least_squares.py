@@ -111,7 +111,7 @@ def test_levenberg_marquardt_then_bfgs() -> None:
     best = float(np.linalg.lstsq(_Linear().A, _Linear().b, rcond=None)[1][0])
     bfgs = run_stage(_Linear(), x0, max_iterations=200, stall=0.0, gtol=1e-5)
     both = run_with_restarts(_Linear(), x0, max_iterations=200, stall=0.0, gtol=1e-5,
-                             least_squares=True)
+                             levenberg_marquardt=True)
     assert both.value_end == pytest.approx(best, rel=1e-8)
     assert both.evaluations < bfgs.evaluations / 2
     assert both.value_start == pytest.approx(float(_Linear().b @ _Linear().b))

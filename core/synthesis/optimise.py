@@ -361,10 +361,10 @@ RESTARTS = 4
 
 def run_with_restarts(objective: Objective, x0: np.ndarray, *, max_iterations: int = 100,
                       restarts: int = RESTARTS, stall: float = STALL,
-                      hess_inv0: np.ndarray | None = None, least_squares: bool = False,
+                      hess_inv0: np.ndarray | None = None, levenberg_marquardt: bool = False,
                       **options) -> StageReport:
     """:func:`run_stage`, started again from where BFGS lost precision; with
-    ``least_squares``, Levenberg-Marquardt first (:func:`run_least_squares`).
+    ``levenberg_marquardt``, Levenberg-Marquardt first (:func:`run_least_squares`).
 
     scipy's BFGS ends with "precision loss" when its line search fails, which on these
     objectives means its inverse-Hessian estimate has gone stale, not that the point is
@@ -381,8 +381,9 @@ def run_with_restarts(objective: Objective, x0: np.ndarray, *, max_iterations: i
     evaluations) to 0.2412 of the start, the row 12.4-14.5 s and J 1.706 after the
     stabilisation; Levenberg-Marquardt then BFGS 18 iterations (27 evaluations) to
     0.2389, the row 7.4-7.8 s, but J 2.296 after the stabilisation (which does not see
-    the criterion; other stopping rules gave 0.2376-0.2388 and J 1.68-1.90): not the
-    default.
+    the criterion; other stopping rules gave 0.2376-0.2388 and J 1.68-1.90).
+    :func:`.synthesize.synthesize` takes it by default (``SynthesisSettings.
+    levenberg_marquardt``; measured on the paper's experiments in docs/synthesis.md).
 
     Parameters
     ----------
@@ -391,7 +392,7 @@ def run_with_restarts(objective: Objective, x0: np.ndarray, *, max_iterations: i
     restarts : int
         Fresh runs at most.
     stall : float
-    least_squares : bool
+    levenberg_marquardt : bool
         Levenberg-Marquardt first where ``objective.least_squares`` gives residuals (at
         most half the iterations; see above).
 
@@ -402,7 +403,7 @@ def run_with_restarts(objective: Objective, x0: np.ndarray, *, max_iterations: i
         the last run.
     """
     first = None
-    if least_squares and hasattr(objective, "least_squares"):
+    if levenberg_marquardt and hasattr(objective, "least_squares"):
         first = run_least_squares(objective, x0, max_iterations=max(max_iterations // 2, 1),
                                   stall=LEAST_SQUARES_STALL * stall / STALL,
                                   progress=options.get("progress", no_progress),

@@ -377,7 +377,7 @@ def _synthesize_once(model: BodyModel, boundary: BoundaryConditions,
     h0 = crit.gauss_newton_inverse(x) if settings.gauss_newton else None
     report = run_with_restarts(crit, x, max_iterations=settings.max_iterations,
                                gtol=settings.gtol, progress=progress, cancel=cancel,
-                               hess_inv0=h0, least_squares=settings.levenberg_marquardt)
+                               hess_inv0=h0, levenberg_marquardt=settings.levenberg_marquardt)
     stages.append(report)
     x = report.x
     x_opt = x.copy()
