@@ -39,7 +39,7 @@ from .optimise import StageReport, run_gauss_newton, run_projection, run_stage, 
 from .phases import foot_chains, free_coordinates, support_phases, trunk_coordinates
 from .result import SynthesisResult, analyse_motion
 from .stabilise import stabilise_posture, zmp_distances
-from .state import MotionEvaluator
+from .state import EvalGrid, MotionEvaluator
 
 __all__ = ["REFINEMENTS", "SynthesisSettings", "synthesize"]
 
@@ -259,15 +259,16 @@ def synthesize(model: BodyModel, boundary: BoundaryConditions,
     """
     settings = settings or SynthesisSettings()
     cancel = cancel or CancelToken()
-    options = {"reference": reference, "output_times": output_times, "landing": landing,
-               "progress": progress, "cancel": cancel}
-    result = _synthesize_once(model, boundary, settings, **options)
+    began = time.perf_counter()
+    prepared = _prepare(model, boundary, settings, reference=reference, landing=landing,
+                        progress=progress, cancel=cancel)
+    result = _optimise(prepared, settings, output_times, began, progress, cancel)
     if result.motion.stability.inside.all() or not settings.levenberg_marquardt:
         return result
-    # Levenberg-Marquardt's optimum could not be stabilised: BFGS alone, and the better
-    # of the two (fewer frames out, then the lower criterion)
-    plain = _synthesize_once(model, boundary, replace(settings, levenberg_marquardt=False),
-                             **options)
+    # Levenberg-Marquardt's optimum could not be stabilised: BFGS alone from the same
+    # feasible start, and the better of the two (fewer frames out, then the lower criterion)
+    plain = _optimise(prepared, replace(settings, levenberg_marquardt=False), output_times,
+                      began, progress, cancel)
 
     def score(r):
         return (int((~r.motion.stability.inside).sum()), r.criterion_value)
@@ -276,15 +277,34 @@ def synthesize(model: BodyModel, boundary: BoundaryConditions,
     note = ("the ZMP left the support area after Levenberg-Marquardt's optimum was "
             f"stabilised ({score(result)[0]} frames); BFGS alone gave {score(plain)[0]}"
             f"{': taken' if best is plain else ''}")
-    return replace(best, seconds=result.seconds + plain.seconds,
-                   warnings=tuple(w for w in best.warnings) + (note,))
+    return replace(best, seconds=time.perf_counter() - began,
+                   warnings=tuple(best.warnings) + (note,))
 
 
-def _synthesize_once(model: BodyModel, boundary: BoundaryConditions,
-                     settings: SynthesisSettings, *, reference, output_times, landing,
-                     progress: ProgressCallback, cancel: CancelToken) -> SynthesisResult:
-    """:func:`synthesize` with the settings' optimiser, without the fallback."""
-    began = time.perf_counter()
+@dataclass
+class _Prepared:
+    """What the criterion stage starts from: the stabilised boundary, the phases and
+    chains, the evaluator and its grid, and the feasible starting coefficients (with the
+    grid's IK warm start there, so that another optimiser starts from the same state)."""
+
+    model: BodyModel
+    boundary: BoundaryConditions
+    samples: SampleModel
+    phases: tuple
+    adjustments: list
+    warnings: list[str]
+    evaluator: MotionEvaluator
+    grid: EvalGrid
+    x: np.ndarray
+    guess: np.ndarray
+    stages: list[StageReport]
+
+
+def _prepare(model: BodyModel, boundary: BoundaryConditions, settings: SynthesisSettings, *,
+             reference, landing, progress: ProgressCallback,
+             cancel: CancelToken) -> _Prepared:
+    """Steps 1-4 of the module docstring: phases and chains, the boundary postures'
+    stabilisation, the layout, the start and its feasibility."""
     warnings: list[str] = []
     feet = boundary.feet
     names = boundary.foot_names
@@ -348,7 +368,7 @@ def _synthesize_once(model: BodyModel, boundary: BoundaryConditions,
     stages: list[StageReport] = []
     side = max(settings.max_iterations // 2, 10)
 
-    # 1. feasibility: BFGS on the penalties, then Gauss-Newton from where it stalls (the
+    # feasibility: BFGS on the penalties, then Gauss-Newton from where it stalls (the
     # closed-chain penalty has kinks where a leg straightens, which either can stall on)
     feasible = StabilityConstraints(evaluator, samples, grid, margin=settings.margin,
                                     cancel=cancel)
@@ -368,7 +388,23 @@ def _synthesize_once(model: BodyModel, boundary: BoundaryConditions,
             if again.parts["penalty"] < report.parts["penalty"]:
                 report = again
         x = report.x
-    # 2. the criterion
+    return _Prepared(model=model, boundary=boundary, samples=samples, phases=phases,
+                     adjustments=adjustments, warnings=warnings, evaluator=evaluator,
+                     grid=grid, x=x, guess=grid.guess.copy(), stages=stages)
+
+
+def _optimise(prepared: _Prepared, settings: SynthesisSettings, output_times, began: float,
+              progress: ProgressCallback, cancel: CancelToken) -> SynthesisResult:
+    """Steps 5-7 of the module docstring with the settings' optimiser, from the prepared
+    start (its grid's warm start restored first, so that each call starts alike)."""
+    model, samples, evaluator, grid = (prepared.model, prepared.samples,
+                                       prepared.evaluator, prepared.grid)
+    layout = evaluator.layout
+    grid.guess = prepared.guess.copy()
+    warnings = list(prepared.warnings)
+    stages = list(prepared.stages)
+    x = prepared.x.copy()
+    # the criterion
     crit = Objective(evaluator, samples, grid, stage="criterion", cancel=cancel,
                      reference=1.0, margin=settings.margin,
                      balance_weight=settings.balance_weight if settings.stabilise else 0.0)
@@ -383,7 +419,7 @@ def _synthesize_once(model: BodyModel, boundary: BoundaryConditions,
     x_opt = x.copy()
     criterion_value = report.parts.get("criterion", np.nan)
 
-    # 3. stability (section 4.3): on the grid, then at the output times too
+    # stability (section 4.3): on the grid, then at the output times too
     times = grid.times if output_times is None else np.asarray(output_times, dtype=float)
     out_grid = _grid_like(evaluator, grid, times)
 
@@ -410,8 +446,8 @@ def _synthesize_once(model: BodyModel, boundary: BoundaryConditions,
         warnings.append(f"the ZMP leaves the support area at "
                         f"{int((~motion.stability.inside).sum())} of {times.size} frames")
     result = SynthesisResult(
-        model=model, criterion=settings.criterion, motion=motion, boundary=boundary,
-        phases=phases, adjustments=tuple(adjustments), stages=stages,
+        model=model, criterion=settings.criterion, motion=motion, boundary=prepared.boundary,
+        phases=prepared.phases, adjustments=tuple(prepared.adjustments), stages=stages,
         criterion_value=float(criterion_value), S_before=float(S_before),
         S_after=float(after.S), seconds=time.perf_counter() - began,
         coefficients=layout.scale * x,
