@@ -105,6 +105,22 @@ def test_the_knee_stops_at_straight_whichever_way_it_flexes(body):
     assert lo[0] == 0.0 and np.isclose(hi[0], np.radians(140.0))
 
 
+def test_an_extension_stop_beyond_zero_is_on_the_side_away_from_flexion(body, monkeypatch):
+    """A stop of 5 degrees' extension: +5 on a knee that flexes negative, -5 on one that
+    flexes positive."""
+    from dataclasses import replace
+
+    from musclemotion.core.synthesis import ranges
+
+    monkeypatch.setitem(ranges.EXTENSION_STOPS_DEG, "knee_angle", 5.0)
+    knee = body.coordinate_index("knee_angle_r")
+    assert np.isclose(normal_ranges(body, np.array([knee]))[1][0], np.radians(5.0))
+    coords = list(body.coordinates)
+    coords[knee] = replace(coords[knee], range=(-np.radians(10.0), np.radians(140.0)))
+    positive = replace(body, coordinates=tuple(coords))
+    assert np.isclose(normal_ranges(positive, np.array([knee]))[0][0], -np.radians(5.0))
+
+
 def test_normal_ranges_narrow_the_models_wide_ones(body):
     joints = np.array([body.coordinate_index(c) for c in ("ankle_angle_r", "hip_flexion_l",
                                                           "knee_angle_r", "lumbar_bending")])

@@ -24,7 +24,7 @@ coordinate                AAOS normal range                        range, deg
 
 Without them, minimum muscle action lets the swing foot hang at the ankle's +-90 degree
 limit (measured on the gait example: -82 degrees, where no muscle of the model resists).
-The knee's extension stops at 0 (AAOS: extension 0, flexion 135; the model's flexion
+The knee's extension stops at 0 (:data:`EXTENSION_STOPS_DEG`; AAOS: extension 0, flexion 135; the model's flexion
 range is kept, of either sign: gait2392's and the built-in knee flex negative,
 Rajagopal's positive). Without that stop, on the adult gait example (2026-12-24) minimum
 muscle action held the stance and landing knees up to 9 degrees past straight (their
@@ -46,7 +46,7 @@ import numpy as np
 
 from ..model import BodyModel
 
-__all__ = ["NORMAL_RANGES_DEG", "normal_ranges"]
+__all__ = ["EXTENSION_STOPS_DEG", "NORMAL_RANGES_DEG", "normal_ranges"]
 
 #: Coordinate name (without the side suffix) -> (low, high), degrees.
 NORMAL_RANGES_DEG = {
@@ -57,6 +57,13 @@ NORMAL_RANGES_DEG = {
     "lumbar_extension": (-80.0, 25.0),
     "lumbar_bending": (-35.0, 35.0),
     "lumbar_rotation": (-45.0, 45.0),
+}
+
+#: Coordinate name -> its normal extension beyond zero, degrees, for joints whose flexion
+#: sign differs between models: flexion is the side of zero the model's range reaches
+#: further to, and keeps the model's limit; extension stops this far on the other side.
+EXTENSION_STOPS_DEG = {
+    "knee_angle": 0.0,  # AAOS: extension 0, flexion 135
 }
 
 
@@ -83,11 +90,12 @@ def normal_ranges(model: BodyModel, coordinates: np.ndarray) -> tuple[np.ndarray
         for suffix in ("_r", "_l"):
             if name.endswith(suffix):
                 name = name[: -len(suffix)]
-        if name == "knee_angle":  # AAOS: extension 0; flexion is either sign by model
-            if -low[j] > high[j]:
-                high[j] = min(high[j], 0.0)
+        if name in EXTENSION_STOPS_DEG:
+            stop = np.radians(EXTENSION_STOPS_DEG[name])
+            if -low[j] > high[j]:  # flexes negative
+                high[j] = min(high[j], stop)
             else:
-                low[j] = max(low[j], 0.0)
+                low[j] = max(low[j], -stop)
         elif name in NORMAL_RANGES_DEG:
             lo, hi = np.radians(np.asarray(NORMAL_RANGES_DEG[name], dtype=float))
             low[j], high[j] = max(low[j], lo), min(high[j], hi)
