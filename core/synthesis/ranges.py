@@ -24,9 +24,9 @@ coordinate                AAOS normal range                        range, deg
 
 Without them, minimum muscle action lets the swing foot hang at the ankle's +-90 degree
 limit (measured on the gait example: -82 degrees, where no muscle of the model resists).
-The knee's extension stops at 0 (:data:`EXTENSION_STOPS_DEG`; AAOS: extension 0, flexion 135; the model's flexion
-range is kept, of either sign: gait2392's and the built-in knee flex negative,
-Rajagopal's positive). Without that stop, on the adult gait example (2026-12-24) minimum
+The knee's extension stops at 0 (:data:`EXTENSION_STOPS_DEG`; AAOS: extension 0,
+flexion 135; the model's flexion range is kept, of either sign: gait2392's and the
+built-in knee flex negative, Rajagopal's positive). Without that stop, on the adult gait example (2026-12-24) minimum
 muscle action held the stance and landing knees up to 9 degrees past straight (their
 models allow 10), where the closed chain is nearly singular: 10 ms after the foot-strike
 the landing knee's IK solution went from -7.5 degrees to +7.2 and back to -5.1, and the ZMP
