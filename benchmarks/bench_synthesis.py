@@ -27,26 +27,18 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "examples"))
 from musclemotion.core.builtin_model import default_model  # noqa: E402
 from musclemotion.core.synthesis import SynthesisSettings, synthesize  # noqa: E402
 from musclemotion.core.synthesis.boundary import BoundaryState, boundary_conditions  # noqa: E402
-from musclemotion.core.zmp import contact_point_positions, default_feet  # noqa: E402
+from musclemotion.core.synthesis.postures import leg_posture  # noqa: E402
 
 DEG = np.pi / 180
 
 
 def squat_rise(model, duration: float):
     """Boundary conditions of a rise from a half squat to standing in ``duration`` s."""
-    def posture(knee, hip, ankle):
-        q = np.array([c.default for c in model.coordinates])
-        for side in "rl":
-            q[model.coordinate_index(f"knee_angle_{side}")] = -knee * DEG
-            q[model.coordinate_index(f"hip_flexion_{side}")] = hip * DEG
-            q[model.coordinate_index(f"ankle_angle_{side}")] = ankle * DEG
-        pos, _ = contact_point_positions(model, q[None], default_feet(model))
-        q[model.coordinate_index("pelvis_ty")] -= float(pos[0, :, 1].min())
-        return q
-
     n = model.n_coordinates
-    start = BoundaryState(0.0, posture(70, 40, 25), np.zeros(n), np.zeros(n))
-    end = BoundaryState(duration, posture(8, 5, 3), np.zeros(n), np.zeros(n))
+    start = BoundaryState(0.0, leg_posture(model, hip_deg=40, knee_deg=70, ankle_deg=25),
+                          np.zeros(n), np.zeros(n))
+    end = BoundaryState(duration, leg_posture(model, hip_deg=5, knee_deg=8, ankle_deg=3),
+                        np.zeros(n), np.zeros(n))
     return boundary_conditions(model, start, end)
 
 

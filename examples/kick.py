@@ -29,12 +29,13 @@ from scipy.optimize import brentq
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from paper_common import at_rest, com, on_floor  # noqa: E402
+from paper_common import at_rest, com  # noqa: E402
 
 from musclemotion.core.builtin_model import default_model  # noqa: E402
 from musclemotion.core.synthesis import SynthesisSettings, synthesize  # noqa: E402
 from musclemotion.core.synthesis.boundary import boundary_conditions  # noqa: E402
 from musclemotion.core.synthesis.phases import GaitEvent  # noqa: E402
+from musclemotion.core.synthesis.postures import leg_posture  # noqa: E402
 from musclemotion.core.zmp import contact_point_positions, default_feet  # noqa: E402
 
 DURATION = 0.5  # s (paper)
@@ -47,14 +48,9 @@ ADDUCTION = 4 * DEG  # the feet side by side, touching
 def _standing(model, hip: float) -> np.ndarray:
     """Both feet flat and close together (hips adducted 5 degrees), knees bent 25 degrees,
     the hips flexed by ``hip`` (rad) and the ankles so that the soles stay flat."""
-    q = np.array([c.default for c in model.coordinates])
-    index = model.coordinate_index
-    for side in ("r", "l"):
-        q[index(f"hip_adduction_{side}")] = ADDUCTION
-        q[index(f"hip_flexion_{side}")] = hip
-        q[index(f"knee_angle_{side}")] = -KNEE_BEND
-        q[index(f"ankle_angle_{side}")] = KNEE_BEND - hip
-    return on_floor(model, q)
+    return leg_posture(model, hip_deg=np.degrees(hip), knee_deg=np.degrees(KNEE_BEND),
+                       ankle_deg=np.degrees(KNEE_BEND - hip),
+                       adduction_deg=np.degrees(ADDUCTION))
 
 
 def postures(model):

@@ -14,6 +14,7 @@ import numpy as np
 from musclemotion.core.kinematics import center_of_mass
 from musclemotion.core.model import BodyModel
 from musclemotion.core.synthesis.boundary import BoundaryState
+from musclemotion.core.synthesis.postures import on_floor  # noqa: F401 (the examples')
 from musclemotion.core.zmp import contact_point_positions, default_feet, up_vector
 
 REPO = Path(__file__).resolve().parent.parent
@@ -26,16 +27,6 @@ def reference_folder() -> Path:
         raise FileNotFoundError(f"reference data not found at {folder} "
                                 "(set MUSCLEMOTION_REFERENCE)")
     return folder
-
-
-def on_floor(model: BodyModel, q: np.ndarray, floor: float = 0.0) -> np.ndarray:
-    """The posture moved along the pelvis's vertical translation so that its lowest sole
-    point is on the floor."""
-    q = np.array(q, dtype=float)
-    pos, _ = contact_point_positions(model, q[None], default_feet(model))
-    up = up_vector(model)
-    q[model.coordinate_index("pelvis_ty")] += floor - float(np.min(pos[0] @ up))
-    return q
 
 
 def at_rest(time: float, q: np.ndarray) -> BoundaryState:

@@ -14,8 +14,8 @@ from musclemotion.core.synthesis.criteria import SampleModel
 from musclemotion.core.synthesis.layout import build_layout, sample_times
 from musclemotion.core.synthesis.objective import Objective
 from musclemotion.core.synthesis.phases import foot_chains, support_phases
+from musclemotion.core.synthesis.postures import leg_posture
 from musclemotion.core.synthesis.state import MotionEvaluator
-from musclemotion.core.zmp import contact_point_positions, default_feet
 
 DEG = np.pi / 180
 
@@ -28,18 +28,9 @@ def test_curvature_is_the_second_order_move_over_the_first() -> None:
 
 
 def _squat(model, knee_end):
-    def posture(knee, hip, ankle):
-        q = np.array([c.default for c in model.coordinates])
-        for side in "rl":
-            q[model.coordinate_index(f"knee_angle_{side}")] = -knee * DEG
-            q[model.coordinate_index(f"hip_flexion_{side}")] = hip * DEG
-            q[model.coordinate_index(f"ankle_angle_{side}")] = ankle * DEG
-        pos, _ = contact_point_positions(model, q[None], default_feet(model))
-        q[model.coordinate_index("pelvis_ty")] -= float(pos[0, :, 1].min())
-        return q
-
     n = model.n_coordinates
-    q0, q1 = posture(40, 20, 15), posture(knee_end, 5, 3)
+    q0 = leg_posture(model, hip_deg=20, knee_deg=40, ankle_deg=15)
+    q1 = leg_posture(model, hip_deg=5, knee_deg=knee_end, ankle_deg=3)
     bc = boundary_conditions(model, BoundaryState(0.0, q0, np.zeros(n), np.zeros(n)),
                              BoundaryState(0.4, q1, np.zeros(n), np.zeros(n)))
     chains, _ = foot_chains(model, bc.feet, q0)

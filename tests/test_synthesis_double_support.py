@@ -8,8 +8,9 @@ from musclemotion.core.builtin_model import default_model
 from musclemotion.core.static_opt import muscle_forces, solve_batch
 from musclemotion.core.synthesis.criteria import SampleModel
 from musclemotion.core.synthesis.forces import BARRIER, smooth_forces
+from musclemotion.core.synthesis.postures import leg_posture, on_floor
 from musclemotion.core.synthesis.ranges import normal_ranges
-from musclemotion.core.zmp import contact_point_positions, default_feet, up_vector
+from musclemotion.core.zmp import default_feet
 
 
 @pytest.fixture(scope="module")
@@ -19,16 +20,10 @@ def body():
 
 def _standing(model, knee_deg=20.0, frames=3):
     """Feet side by side, knees bent, on the floor; slightly different each frame."""
-    q = np.tile([c.default for c in model.coordinates], (frames, 1)).astype(float)
-    for s in ("r", "l"):
-        q[:, model.coordinate_index(f"hip_flexion_{s}")] = np.radians(knee_deg / 2)
-        q[:, model.coordinate_index(f"knee_angle_{s}")] = -np.radians(knee_deg)
-        q[:, model.coordinate_index(f"ankle_angle_{s}")] = np.radians(knee_deg / 2)
+    q = np.tile(leg_posture(model, hip_deg=knee_deg / 2, knee_deg=knee_deg,
+                            ankle_deg=knee_deg / 2), (frames, 1))
     q[:, model.coordinate_index("pelvis_tx")] += np.linspace(0.0, 0.02, frames)
-    feet = default_feet(model)
-    pos, _ = contact_point_positions(model, q, feet)
-    q[:, model.coordinate_index("pelvis_ty")] -= (pos @ up_vector(model)).min(axis=1)
-    return q, feet
+    return on_floor(model, q), default_feet(model)
 
 
 def test_free_unknowns_solve_the_same_problem_as_the_bounded_solver():

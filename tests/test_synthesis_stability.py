@@ -15,10 +15,11 @@ from musclemotion.core.synthesis import SynthesisSettings, synthesize
 from musclemotion.core.synthesis.boundary import BoundaryState, boundary_conditions
 from musclemotion.core.synthesis.criteria import SampleModel
 from musclemotion.core.synthesis.phases import GaitEvent, foot_chains
+from musclemotion.core.synthesis.postures import leg_posture
 from musclemotion.core.synthesis.result import analyse_motion
 from musclemotion.core.synthesis.stabilise import posture_zmp, stabilise_posture, zmp_distances
 from musclemotion.core.synthesis.support import smooth_signed_distance
-from musclemotion.core.zmp import contact_point_positions, default_feet
+from musclemotion.core.zmp import default_feet
 from musclemotion.io.synthesis_inputs import load_synthesis_inputs
 from musclemotion.sample_data import sample_capture_path
 
@@ -71,15 +72,9 @@ def body():
 
 
 def _stance(model, hip, knee=25.0, adduction=4.0):
-    q = np.array([c.default for c in model.coordinates])
-    for side in "rl":
-        q[model.coordinate_index(f"hip_adduction_{side}")] = adduction * DEG
-        q[model.coordinate_index(f"hip_flexion_{side}")] = hip * DEG
-        q[model.coordinate_index(f"knee_angle_{side}")] = -knee * DEG
-        q[model.coordinate_index(f"ankle_angle_{side}")] = (knee - hip) * DEG
-    pos, _ = contact_point_positions(model, q[None], default_feet(model))
-    q[model.coordinate_index("pelvis_ty")] -= float(pos[0, :, 1].min())
-    return q
+    """Feet flat side by side (the ankles make up for the hips and knees)."""
+    return leg_posture(model, hip_deg=hip, knee_deg=knee, ankle_deg=knee - hip,
+                       adduction_deg=adduction)
 
 
 def test_an_unstable_posture_is_adjusted_quickly(body) -> None:

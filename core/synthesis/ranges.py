@@ -24,20 +24,20 @@ coordinate                AAOS normal range                        range, deg
 
 Without them, minimum muscle action lets the swing foot hang at the ankle's +-90 degree
 limit (measured on the gait example: -82 degrees, where no muscle of the model resists).
-The knee's extension stops at 0 (:data:`EXTENSION_STOPS_DEG`; AAOS: extension 0,
-flexion 135; the model's flexion range is kept, of either sign: gait2392's and the
-built-in knee flex negative, Rajagopal's positive). Without that stop, on the adult gait example (2026-12-24) minimum
-muscle action held the stance and landing knees up to 9 degrees past straight (their
-models allow 10), where the closed chain is nearly singular: 10 ms after the foot-strike
-the landing knee's IK solution went from -7.5 degrees to +7.2 and back to -5.1, and the ZMP
-spiked 13 cm outside the feet at that frame. The ankle's dorsiflexion
+The knee's extension stops at 0 (:data:`EXTENSION_STOPS_DEG`; AAOS: extension 0, flexion
+135; the model's flexion range is kept, of either sign: gait2392's and the built-in knee
+flex negative, Rajagopal's positive). Without that stop, on the adult gait example
+(2026-12-24) minimum muscle action held the stance and landing knees up to 9 degrees past
+straight (their models allow 10), where the closed chain is nearly singular: 10 ms after
+the foot-strike the landing knee's IK solution went from -7.5 degrees to +7.2 and back to
+-5.1, and the ZMP spiked 13 cm outside the feet at that frame. The ankle's dorsiflexion
 stops at 30 degrees, the upper end of Kapandji's 20-30 (*The Physiology of the Joints*,
 vol. 2) rather than AAOS's 20, which is measured unloaded: a body leaning over its stance
 foot to keep its ZMP inside needed more than 20 on the kick-like test motion of
 ``tests/test_synthesis_stability.py`` (a 20 degree limit left its ZMP out at 9 of 61
-frames), and with no limit minimum muscle action crouched over a stance ankle
-dorsiflexed 41 degrees (the gait example). Each range is intersected with the model's,
-and widened by the caller to include the given boundary postures.
+frames), and with no limit minimum muscle action crouched over a stance ankle dorsiflexed
+41 degrees (the gait example). Each range is intersected with the model's, and widened by
+the caller to include the given boundary postures.
 """
 
 from __future__ import annotations
