@@ -188,8 +188,16 @@ def run_synthesis(result: AnalysisResult, capture: Capture, options: SynthesisOp
     motion = out.motion
     muscles = motion.muscles
     summary = out.summary()
-    criteria = {options.criterion: float(out.criterion_value),
-                "stability S, N m s": float(out.motion.S)}  # the frames shown, not the grid
+    # priced where the Compare view prices it (the frames shown), and where the optimiser
+    # did (its grid), named so: the two differ, and a bare number would look like an error
+    samples = int(out.settings.get("grid_samples", 0))
+    criteria = {}
+    if compared is not None and options.criterion in compared["synthesised"]:
+        criteria[f"{options.criterion} on the frames"] = compared["synthesised"][
+            options.criterion]
+    criteria[f"{options.criterion} on the optimiser's {samples} samples"] = float(
+        out.criterion_value)
+    criteria["stability S on the frames, N m s"] = float(out.motion.S)
     return Motion(
         name="synthesised", times=np.asarray(motion.times, float), q=motion.q,
         kinetics_times=np.asarray(motion.times, float), tau=motion.tau,

@@ -99,7 +99,11 @@ def test_synthesise_between_two_frames_and_compare(qtbot, window, sample, tmp_pa
     for row, t in ((0, 1.3), (-1, 1.6)):
         np.testing.assert_allclose(motion.q[row], kin.q[int(np.argmin(abs(kin.times - t)))],
                                    atol=1e-6)
-    assert np.isfinite(motion.criteria["torque"])
+    # the criterion as the Compare view prices it (on the frames) and as the optimiser did
+    on_frames = motion.criteria["torque on the frames"]
+    assert on_frames == motion.info["comparison"]["synthesised"]["torque"]
+    samples = motion.info["comparison"]["optimiser_samples"]
+    assert np.isfinite(motion.criteria[f"torque on the optimiser's {samples} samples"])
     # the comparison shows it beside the real motion, with its criterion value
     view = window.compare_view
     assert window.workspace.currentWidget() is view
