@@ -59,7 +59,11 @@ __all__ = [
     "transfer_state",
 ]
 
-#: A sole point within this height of the floor touches it, m (as :func:`.zmp.foot_contact`).
+#: A sole point within this height of the floor touches it, m. The analysis'
+#: :data:`..zmp.CONTACT_TOLERANCE` is 2.5 cm since ee9a30f (the smallest keeping the
+#: measured centre of pressure inside the support polygon on OpenSim's walk, the floor
+#: being the plates' surface); the synthesis keeps 3 cm, with which its experiments and
+#: tests were measured, and prices both motions of a comparison with it.
 CONTACT_TOLERANCE = 0.03
 
 
