@@ -11,11 +11,17 @@ pelvis -- move, the legs of the feet down follow by closed-chain IK (so "the ank
 joints are bent to bring the ZMP under the support area"), and a swinging leg keeps its
 angles (it is the movement asked for). Of the postures that put the ZMP ``margin`` inside
 the support area the nearest to the given one is taken: the least sum of squared changes
-(rad, or units of 0.1 m for translations) subject to the smooth signed distance of the
-ZMP beyond the support polygon (:func:`.support.smooth_signed_distance`, its gradient by
-central differences over a batch of postures) being at most ``-margin`` (SLSQP). The
-velocities and accelerations of the given state are kept for the independent coordinates
-and re-solved for the dependent ones.
+of every coordinate, those the legs follow with included (rad, or units of 0.1 m for
+translations), subject to the smooth signed distance of the ZMP beyond the support
+polygon (:func:`.support.smooth_signed_distance`) being at most ``-margin`` (SLSQP; both
+gradients by central differences over one batch of postures). Counting the changes of
+the moved coordinates alone, as until 2026-12-25, let the legs take up what the pelvis
+was spared: the paper's child's end posture (``examples/gait.py``) straightened its
+landing knee 4.6 degrees, to 0.4 degrees from its extension stop, and the child's
+synthesised walk then cost 13633 and sagged 4.0 cm; counting every coordinate the knee
+moves 0.8 degrees, and the walk costs 3373 and sags 0.8 cm. The velocities and
+accelerations of the given state are kept for the independent coordinates and re-solved
+for the dependent ones.
 
 **The motion** is stabilised by minimising S, the integral of the stability value over the
 motion, by Gauss-Newton on its squared excursions and a final SLSQP projection
@@ -153,10 +159,14 @@ def stabilise_posture(samples: SampleModel, chains: tuple[FootChain, ...],
                                np.repeat(state.qdd[None], B, axis=0), sub, residual=res)
         return q2, r.qd, r.qdd, res
 
-    def distances(V: np.ndarray) -> np.ndarray:
-        """Smooth signed ZMP distance (:func:`.support.smooth_signed_distance`, which
-        bounds the exact one from above and has a gradient everywhere) plus the
-        penalties, for each row of ``V`` (B,)."""
+    per_unit = np.array([0.1 if c.kind == "translational" else 1.0
+                         for c in model.coordinates])
+
+    def measured(V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For each row of ``V`` (B,): the smooth signed ZMP distance
+        (:func:`.support.smooth_signed_distance`, which bounds the exact one from above
+        and has a gradient everywhere) plus the penalties, and the posture's change (the
+        sum of squared changes of every coordinate, in ``per_unit``)."""
         q, qd, qdd, res = poses(V)
         down = np.repeat(np.array([contact], dtype=bool), V.shape[0], axis=0)
         full = full_state(model, q, qd, qdd)
@@ -164,27 +174,29 @@ def stabilise_posture(samples: SampleModel, chains: tuple[FootChain, ...],
         g = smooth_signed_distance(out.zmp, out.sole, out.sole @ samples.up,
                                    down[:, samples._owner], samples.floor, samples.tolerance,
                                    samples.up)
-        return g + samples.penalty(full[0], out, res, down)  # unreachable counts as out
+        change = np.sum(((q - state.q[None]) / per_unit) ** 2, axis=1)
+        return g + samples.penalty(full[0], out, res, down), change  # unreachable is out
 
     cache: dict = {}
 
-    def linearised(v: np.ndarray) -> tuple[float, np.ndarray]:
-        """The distance at ``v`` and its central-difference gradient, all the postures
-        in one batch."""
+    def linearised(v: np.ndarray) -> tuple[tuple[float, np.ndarray], tuple[float, np.ndarray]]:
+        """The distance and the change at ``v``, each with its central-difference
+        gradient, all the postures in one batch."""
         key = v.tobytes()
         if key not in cache:
             k = v.size
             steps = POSTURE_STEP * np.eye(k)
-            d = distances(np.vstack([v[None], v + steps, v - steps]))
+            both = measured(np.vstack([v[None], v + steps, v - steps]))
             cache.clear()
-            cache[key] = (float(d[0]), (d[1:k + 1] - d[k + 1:]) / (2.0 * POSTURE_STEP))
+            cache[key] = tuple((float(d[0]), (d[1:k + 1] - d[k + 1:]) / (2.0 * POSTURE_STEP))
+                               for d in both)
         return cache[key]
 
-    result = minimize(lambda v: float(v @ v), np.zeros(len(movable)),
-                      jac=lambda v: 2.0 * v, method="SLSQP",
+    result = minimize(lambda v: linearised(v)[1][0], np.zeros(len(movable)),
+                      jac=lambda v: linearised(v)[1][1], method="SLSQP",
                       constraints=[{"type": "ineq",
-                                    "fun": lambda v: -margin - linearised(v)[0],
-                                    "jac": lambda v: -linearised(v)[1]}],
+                                    "fun": lambda v: -margin - linearised(v)[0][0],
+                                    "jac": lambda v: -linearised(v)[0][1]}],
                       options={"maxiter": max_iterations, "ftol": 1e-10})
 
     def pose(v: np.ndarray):

@@ -103,7 +103,12 @@ class SynthesisSettings:
         not frozen), "given" holds them at the boundary states' (the capture's filtered
         accelerations, or zero for postures at rest).
     stability_evaluations : int
-        Residual evaluations of each Gauss-Newton round of the motion's stabilisation.
+        Residual evaluations of each Gauss-Newton round of the motion's stabilisation at
+        most (a round ends sooner once the ZMP is inside). 120 since 2026-12-25: the
+        kick-like test motion of ``tests/test_synthesis_stability.py`` needed 113 to put
+        the ZMP inside 8 ms after its foot-off; with 60 it stopped 3 mm short there, and
+        the fallback to BFGS alone (the whole criterion stage again) took 53 s where the
+        longer round took 29 s.
     balance_weight : float
         Weight of the stability term in the criterion stage (:mod:`.objective`). The paper
         optimises the criterion alone and stabilises afterwards (0); from an optimum far
@@ -126,7 +131,7 @@ class SynthesisSettings:
     levenberg_marquardt: bool = True
     balance_weight: float = 0.1
     boundary_accelerations: str = "free"
-    stability_evaluations: int = 60
+    stability_evaluations: int = 120
 
 
 def _frozen(model: BodyModel, settings: SynthesisSettings, chains) -> tuple[int, ...]:
