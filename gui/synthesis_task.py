@@ -197,7 +197,7 @@ def run_synthesis(result: AnalysisResult, capture: Capture, options: SynthesisOp
             options.criterion]
     criteria[f"{options.criterion} on the optimiser's {samples} samples"] = float(
         out.criterion_value)
-    criteria["stability S on the frames, N m s"] = float(out.motion.S)
+    criteria["S (N m s) on the frames"] = float(out.motion.S)
     return Motion(
         name="synthesised", times=np.asarray(motion.times, float), q=motion.q,
         kinetics_times=np.asarray(motion.times, float), tau=motion.tau,

@@ -213,7 +213,7 @@ class SynthesisPanel(QWidget):
             self._update()
             return
         info = motion.info
-        values = "; ".join(f"{k} {v:.4g}" for k, v in motion.criteria.items())
+        values = "; ".join(f"{k} = {v:.4g}" for k, v in motion.criteria.items())
         warnings = " ".join(f"{w[:1].upper()}{w[1:]}." for w in info.get("warnings", ())[:2])
         self.result_label.setText(
             f"<b>Synthesised</b> {motion.times[0]:.2f}-{motion.times[-1]:.2f} s: {values}; "
