@@ -69,16 +69,13 @@ def captured_walk():
     return source, kin, (off, strike), contacts
 
 
-def run(body: str = "default", harmonics: int = 3, samples: int = 21,
-        max_iterations: int = 60, criterion: str = "muscle-action",
-        out: Path | None = None, **settings) -> dict:
-    """Synthesise the half cycle on the ``"default"`` (adult) or ``"child"`` body."""
+def half_cycle(body: str = "default"):
+    """The model, the half cycle's boundary conditions on it and the captured walk
+    (``captured_walk``'s four values)."""
     from musclemotion.core.builtin_model import child_model, default_model
-    from musclemotion.core.builtin_model.anthropometry import CHILD_REFERENCE
 
     source, kin, (off, strike), contacts = captured_walk()
     model = default_model(**SUBJECT) if body == "default" else child_model()
-    stature = SUBJECT["height_m"] if body == "default" else CHILD_REFERENCE["stature_m"]
     start, end = boundary_states(kin.times, kin.q, off - BEFORE, strike + AFTER,
                                  qd=kin.qd, qdd=kin.qdd)
     notes = []
@@ -90,6 +87,18 @@ def run(body: str = "default", harmonics: int = 3, samples: int = 21,
     events = events_from_plate_contacts(contacts, start.time, end.time)
     boundary = boundary_conditions(model, states[0], states[1], events=events,
                                    notes=tuple(dict.fromkeys(notes)))
+    return model, boundary, (source, kin, (off, strike), contacts)
+
+
+def run(body: str = "default", harmonics: int = 3, samples: int = 21,
+        max_iterations: int = 60, criterion: str = "muscle-action",
+        out: Path | None = None, **settings) -> dict:
+    """Synthesise the half cycle on the ``"default"`` (adult) or ``"child"`` body."""
+    from musclemotion.core.builtin_model.anthropometry import CHILD_REFERENCE
+
+    model, boundary, (source, kin, _, _) = half_cycle(body)
+    start, end = boundary.start, boundary.end
+    stature = SUBJECT["height_m"] if body == "default" else CHILD_REFERENCE["stature_m"]
     settings = SynthesisSettings(criterion=criterion, harmonics=harmonics, samples=samples,
                                  max_iterations=max_iterations, **settings)
     between = (kin.times >= start.time - 1e-9) & (kin.times <= end.time + 1e-9)

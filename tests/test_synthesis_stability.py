@@ -5,6 +5,7 @@ default pair of the bundled sample walk)."""
 
 from __future__ import annotations
 
+import sys
 import time
 
 import numpy as np
@@ -169,3 +170,37 @@ def test_the_sample_walks_default_pair_is_stable_at_every_frame() -> None:
     assert result.motion.zmp_inside_fraction == 1.0, result.warnings
     for end in result.boundary_errors().values():
         assert end["position_deg"] < 0.1 and end["velocity_deg_s"] < 1.0
+
+
+def test_a_double_support_posture_reaches_the_margin_on_the_exact_polygon(reference) -> None:
+    """The paper's child 0.1 s after its foot-strike (``examples/gait.py``): its ZMP is
+    1.1 cm outside its feet. The smooth polygon the adjustment sees is larger than the
+    exact one along the long edges of a double support (measured: the exact ZMP 0.2 mm
+    out where the smooth one was 5 mm inside); the margin is raised until the exact ZMP
+    is 5 mm inside. The legs follow with small changes (the landing knee straightened
+    4.6 degrees while only the moved coordinates' changes counted)."""
+    import importlib.util
+    from pathlib import Path
+
+    from musclemotion.core.synthesis.phases import support_phases
+    from musclemotion.core.synthesis.synthesize import sample_model
+
+    path = Path(__file__).resolve().parent.parent / "examples" / "gait.py"
+    sys.path.insert(0, str(path.parent))
+    try:
+        spec = importlib.util.spec_from_file_location("example_gait", path)
+        gait = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(gait)
+        model, bc, _ = gait.half_cycle("child")
+    finally:
+        sys.path.remove(str(path.parent))
+    chains, _ = foot_chains(model, bc.feet, bc.start.q)
+    phases = support_phases(bc.start.time, bc.end.time, bc.foot_names, bc.initial_contact,
+                            bc.events)
+    assert all(phases[-1].contact)  # double support
+    samples = sample_model(model, bc, chains, "torque")
+    adjusted = stabilise_posture(samples, chains, bc.end, phases[-1].contact, "end",
+                                 margin=0.005)
+    assert adjusted.needed and adjusted.distance_before > 0.005
+    assert adjusted.distance_after <= -0.005 + 1e-6
+    assert abs(adjusted.changes["knee_angle_l"]) < 2 * DEG

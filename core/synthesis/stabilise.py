@@ -60,6 +60,9 @@ __all__ = ["PostureAdjustment", "motion_stability", "posture_zmp", "stabilise_po
 #: Central-difference step of the posture stabilisation's gradient (units of ``unit``:
 #: 1e-6 rad or 0.1 um); the closed-chain IK converges far below it.
 POSTURE_STEP = 1e-6
+#: Times a posture's adjustment is solved at most, its margin raised where the exact
+#: support polygon is smaller than the smooth one (:func:`stabilise_posture`).
+ADJUSTMENT_ROUNDS = 3
 
 
 @dataclass(frozen=True)
@@ -192,24 +195,36 @@ def stabilise_posture(samples: SampleModel, chains: tuple[FootChain, ...],
                                for d in both)
         return cache[key]
 
-    result = minimize(lambda v: linearised(v)[1][0], np.zeros(len(movable)),
-                      jac=lambda v: linearised(v)[1][1], method="SLSQP",
-                      constraints=[{"type": "ineq",
-                                    "fun": lambda v: -margin - linearised(v)[0][0],
-                                    "jac": lambda v: -linearised(v)[0][1]}],
-                      options={"maxiter": max_iterations, "ftol": 1e-10})
-
     def pose(v: np.ndarray):
         q, qd, qdd, res = poses(v[None])
         return q[0], qd[0], qdd[0], res
 
-    q, qd, qdd, _ = pose(result.x)
-    new = replace(state, q=q, qd=qd, qdd=qdd)
-    g1, _, _ = posture_zmp(samples, chains, new, contact)
+    # the smooth polygon can be larger than the exact one along a double support's long
+    # edges (:mod:`.support`): where the exact ZMP is still short of the margin, the
+    # margin asked of the smooth one is raised by the difference and the posture solved
+    # again from there
+    v = np.zeros(len(movable))
+    asked = margin
+    iterations = 0
+    for _ in range(ADJUSTMENT_ROUNDS):
+        result = minimize(lambda v: linearised(v)[1][0], v,
+                          jac=lambda v: linearised(v)[1][1], method="SLSQP",
+                          constraints=[{"type": "ineq",
+                                        "fun": lambda v, a=asked: -a - linearised(v)[0][0],
+                                        "jac": lambda v: -linearised(v)[0][1]}],
+                          options={"maxiter": max_iterations, "ftol": 1e-10})
+        v, iterations = result.x, iterations + int(result.nit)
+        q, qd, qdd, _ = pose(v)
+        new = replace(state, q=q, qd=qd, qdd=qdd)
+        g1, _, _ = posture_zmp(samples, chains, new, contact)
+        smooth = linearised(v)[0][0]
+        if g1 <= -margin + 1e-6 or g1 - smooth <= 1e-6:
+            break
+        asked = margin + (g1 - smooth)
     names = model.coordinate_names
     changes = {names[i]: float(q[i] - state.q[i]) for i in range(model.n_coordinates)
                if abs(q[i] - state.q[i]) > 1e-6}
-    return PostureAdjustment(which, True, g0, g1, changes, new, int(result.nit))
+    return PostureAdjustment(which, True, g0, g1, changes, new, iterations)
 
 
 def motion_stability(samples: SampleModel, times: np.ndarray, q: np.ndarray, qd: np.ndarray,

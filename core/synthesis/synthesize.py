@@ -305,6 +305,20 @@ class _Prepared:
     stages: list[StageReport]
 
 
+def sample_model(model: BodyModel, boundary: BoundaryConditions, chains,
+                 criterion: str) -> SampleModel:
+    """The model of every time sample the synthesis prices (:class:`.criteria.SampleModel`)
+    for these boundary conditions and the feet's closed chains
+    (:func:`.phases.foot_chains`)."""
+    lowest = contact_from_postures(model, boundary.feet, boundary.start.q,
+                                   boundary.end.q)[2]
+    return SampleModel(model, boundary.feet, boundary.floor, criterion,
+                       q_reference=boundary.start.q,
+                       contact_bodies=tuple(c.contact_body for c in chains),
+                       boundary_postures=(boundary.start.q, boundary.end.q),
+                       penalty_floor=lowest)
+
+
 def _prepare(model: BodyModel, boundary: BoundaryConditions, settings: SynthesisSettings, *,
              reference, landing, progress: ProgressCallback,
              cancel: CancelToken) -> _Prepared:
@@ -317,12 +331,7 @@ def _prepare(model: BodyModel, boundary: BoundaryConditions, settings: Synthesis
     boundary = replace(boundary, notes=tuple(boundary.notes) + tuple(chain_notes))
     phases = support_phases(boundary.start.time, boundary.end.time, names,
                             boundary.initial_contact, boundary.events)
-    lowest = contact_from_postures(model, feet, boundary.start.q, boundary.end.q)[2]
-    samples = SampleModel(model, feet, boundary.floor, settings.criterion,
-                          q_reference=boundary.start.q,
-                          contact_bodies=tuple(c.contact_body for c in chains),
-                          boundary_postures=(boundary.start.q, boundary.end.q),
-                          penalty_floor=lowest)
+    samples = sample_model(model, boundary, chains, settings.criterion)
 
     # boundary postures (section 4.2)
     adjustments = []
