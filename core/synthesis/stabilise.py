@@ -19,9 +19,12 @@ the moved coordinates alone, as until 2026-12-25, let the legs take up what the 
 was spared: the paper's child's end posture (``examples/gait.py``) straightened its
 landing knee 4.6 degrees, to 0.4 degrees from its extension stop, and the child's
 synthesised walk then cost 13633 and sagged 4.0 cm; counting every coordinate the knee
-moves 0.8 degrees, and the walk costs 3373 and sags 0.8 cm. The velocities and
-accelerations of the given state are kept for the independent coordinates and re-solved
-for the dependent ones.
+moves 1.3 degrees, and the walk costs 722 and sags 1.1 cm. Where the smooth polygon
+(larger than the exact one along a double support's long edges) has the ZMP inside and
+the exact one does not, the margin asked of the smooth one is raised by the difference
+and the posture solved again (at most :data:`ADJUSTMENT_ROUNDS` times). The velocities
+and accelerations of the given state are kept for the independent coordinates and
+re-solved for the dependent ones.
 
 **The motion** is stabilised by minimising S, the integral of the stability value over the
 motion, by Gauss-Newton on its squared excursions and a final SLSQP projection
@@ -167,9 +170,10 @@ def stabilise_posture(samples: SampleModel, chains: tuple[FootChain, ...],
 
     def measured(V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For each row of ``V`` (B,): the smooth signed ZMP distance
-        (:func:`.support.smooth_signed_distance`, which bounds the exact one from above
-        and has a gradient everywhere) plus the penalties, and the posture's change (the
-        sum of squared changes of every coordinate, in ``per_unit``)."""
+        (:func:`.support.smooth_signed_distance`, which has a gradient everywhere; it
+        can be short of the exact one along a double support's long edges, see below)
+        plus the penalties, and the posture's change (the sum of squared changes of every
+        coordinate, in ``per_unit``)."""
         q, qd, qdd, res = poses(V)
         down = np.repeat(np.array([contact], dtype=bool), V.shape[0], axis=0)
         full = full_state(model, q, qd, qdd)
