@@ -76,3 +76,4 @@ def test_bfgs_alone_has_no_fallback(calls) -> None:
     result = synthesize_module.synthesize(None, None,
                                           SynthesisSettings(levenberg_marquardt=False))
     assert calls.optimisers == [False] and result.warnings == ()
+

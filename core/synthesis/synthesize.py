@@ -22,6 +22,7 @@
 
 from __future__ import annotations
 
+import numbers
 import time
 from dataclasses import asdict, dataclass, replace
 
@@ -31,7 +32,7 @@ from ..errors import DataMismatchError
 from ..model import BodyModel
 from ..progress import CancelToken, ProgressCallback, no_progress
 from .boundary import BoundaryConditions, contact_from_postures
-from .criteria import DEFAULT_CRITERION, SampleModel
+from .criteria import CRITERIA, DEFAULT_CRITERION, SampleModel
 from .initial import fit_to_motion
 from .layout import build_layout, sample_times
 from .objective import Objective, StabilityConstraints
@@ -132,6 +133,26 @@ class SynthesisSettings:
     balance_weight: float = 0.1
     boundary_accelerations: str = "free"
     stability_evaluations: int = 120
+
+    def __post_init__(self) -> None:
+        """Refuse settings the synthesis cannot run with, naming the setting (a float
+        for a count failed deep inside the basis with a TypeError)."""
+        counts = {"harmonics": 0, "samples": 2, "max_iterations": 1,
+                  "stability_evaluations": 1}
+        for name, least in counts.items():
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral) \
+                    or value < least:
+                raise DataMismatchError(f"synthesis setting {name} must be a whole number "
+                                        f"of at least {least}, not {value!r}", item=name)
+        for name in ("margin", "balance_weight", "gtol"):
+            value = getattr(self, name)
+            if not isinstance(value, numbers.Real) or not np.isfinite(value) or value < 0:
+                raise DataMismatchError(f"synthesis setting {name} must be a finite number "
+                                        f"of 0 or more, not {value!r}", item=name)
+        if self.criterion not in CRITERIA:
+            raise DataMismatchError(f"unknown criterion {self.criterion!r} (one of "
+                                    f"{', '.join(CRITERIA)})", item="criterion")
 
 
 def _frozen(model: BodyModel, settings: SynthesisSettings, chains) -> tuple[int, ...]:
