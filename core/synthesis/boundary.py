@@ -55,6 +55,7 @@ __all__ = [
     "events_from_loads",
     "events_from_plate_contacts",
     "level_feet",
+    "lift_root",
     "parse_events",
     "transfer_state",
 ]
@@ -431,14 +432,7 @@ def transfer_state(source: BodyModel, target: BodyModel, state: BoundaryState, *
         h, _ = _sole_heights(source, source_feet, state.q)
         floor = float(np.min(h))
     h, _ = _sole_heights(target, target_feet, q)
-    up = up_vector(target)
-    lift = floor - float(np.min(h))
-    for j in sorted(roots):
-        c = target.coordinates[j]
-        axis = _translation_axis(target, j)
-        if c.kind == "translational" and axis is not None and abs(axis @ up) > 0.99:
-            q[j] += lift * float(np.sign(axis @ up))
-            break
+    lift_root(target, q, floor - float(np.min(h)))
     notes = []
     if missing:
         notes.append(f"not in {source.name}, at their defaults: {', '.join(missing)}")
@@ -514,17 +508,23 @@ def level_feet(model: BodyModel, state: BoundaryState, *, feet: tuple[Foot, ...]
             break
         dq = np.linalg.lstsq(A.T @ A + 1e-6 * np.eye(len(cols)), -A.T @ r, rcond=None)[0]
         q[cols] += dq
-    roots = set(root_coordinates(model))
-    lift = floor - float(np.min(point_positions(model, q, bodies, offsets) @ up))
-    for j in sorted(roots):
+    lift_root(model, q, floor - float(np.min(point_positions(model, q, bodies, offsets) @ up)))
+    changes = {names[i]: float(q[i] - state.q[i]) for i in range(len(q))
+               if abs(q[i] - state.q[i]) > 1e-9}
+    return replace(state, q=q), changes
+
+
+def lift_root(model: BodyModel, q: np.ndarray, lift: float) -> None:
+    """Move the posture ``q`` (n,) ``lift`` m up, in place, along the root's vertical
+    translation (the first root translation within 8 degrees of up); unchanged where the
+    root has none."""
+    up = up_vector(model)
+    for j in sorted(set(root_coordinates(model))):
         axis = _translation_axis(model, j)
         if model.coordinates[j].kind == "translational" and axis is not None \
                 and abs(axis @ up) > 0.99:
             q[j] += lift * float(np.sign(axis @ up))
-            break
-    changes = {names[i]: float(q[i] - state.q[i]) for i in range(len(q))
-               if abs(q[i] - state.q[i]) > 1e-9}
-    return replace(state, q=q), changes
+            return
 
 
 def _translation_axis(model: BodyModel, coordinate: int) -> np.ndarray | None:

@@ -8,13 +8,14 @@ import numpy as np
 
 from ..model import BodyModel
 from ..zmp import contact_point_positions, default_feet, up_vector
+from .boundary import lift_root
 
 __all__ = ["leg_posture", "on_floor"]
 
 
 def on_floor(model: BodyModel, q: np.ndarray, floor: float = 0.0) -> np.ndarray:
-    """Postures moved along the pelvis' vertical translation so that each one's lowest
-    sole point (of :func:`..zmp.default_feet`) is on the floor.
+    """Postures moved along the root's vertical translation (:func:`.boundary.lift_root`)
+    so that each one's lowest sole point (of :func:`..zmp.default_feet`) is on the floor.
 
     Parameters
     ----------
@@ -31,8 +32,8 @@ def on_floor(model: BodyModel, q: np.ndarray, floor: float = 0.0) -> np.ndarray:
     q = np.array(q, dtype=float)
     frames = np.atleast_2d(q)
     pos, _ = contact_point_positions(model, frames, default_feet(model))
-    lowest = (pos @ up_vector(model)).min(axis=1)
-    frames[:, model.coordinate_index("pelvis_ty")] += floor - lowest
+    for frame, lowest in zip(frames, (pos @ up_vector(model)).min(axis=1), strict=True):
+        lift_root(model, frame, floor - float(lowest))
     return frames.reshape(q.shape)
 
 

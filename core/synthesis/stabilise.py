@@ -150,8 +150,10 @@ def stabilise_posture(samples: SampleModel, chains: tuple[FootChain, ...],
     motion = body_motion(model, chains, state.q, state.qd, state.qdd)
     targets = _targets(chains, motion, contact)
     movable = list(trunk_coordinates(model, chains))
-    unit = np.array([0.1 if model.coordinates[c].kind == "translational" else 1.0
-                     for c in movable])
+    # rad, or units of 0.1 m for translations: the moved coordinates' and every one's
+    per_unit = np.array([0.1 if c.kind == "translational" else 1.0
+                         for c in model.coordinates])
+    unit = per_unit[movable]
 
     def poses(V: np.ndarray):
         """The postures of the changes ``V`` (B, k): q, qd, qdd (B, n) and the residual."""
@@ -164,9 +166,6 @@ def stabilise_posture(samples: SampleModel, chains: tuple[FootChain, ...],
         r = closed_chain_rates(model, chains, q2, np.repeat(state.qd[None], B, axis=0),
                                np.repeat(state.qdd[None], B, axis=0), sub, residual=res)
         return q2, r.qd, r.qdd, res
-
-    per_unit = np.array([0.1 if c.kind == "translational" else 1.0
-                         for c in model.coordinates])
 
     def measured(V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For each row of ``V`` (B,): the smooth signed ZMP distance

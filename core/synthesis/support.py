@@ -150,9 +150,9 @@ def smooth_signed_distance(zmp: np.ndarray, points: np.ndarray, heights: np.ndar
                                                   tolerance, up), up)
 
 
-def _directions() -> np.ndarray:
-    angles = np.linspace(0.0, 2.0 * np.pi, _DIRECTIONS, endpoint=False)
-    return np.stack([np.cos(angles), np.sin(angles)])  # (2, D)
+#: The support function's horizontal directions, (2, D).
+_U = np.stack([np.cos(np.linspace(0.0, 2.0 * np.pi, _DIRECTIONS, endpoint=False)),
+               np.sin(np.linspace(0.0, 2.0 * np.pi, _DIRECTIONS, endpoint=False))])
 
 
 def support_function(points: np.ndarray, heights: np.ndarray, foot_down: np.ndarray,
@@ -163,7 +163,7 @@ def support_function(points: np.ndarray, heights: np.ndarray, foot_down: np.ndar
     up = np.asarray(up, dtype=float)
     p = np.asarray(points, dtype=float) @ _plane_basis(up).T  # (F, P, 2)
     lift = _LIFT_GAIN * huber_ramp(np.asarray(heights) - floor - tolerance + _HUBER)
-    proj = p @ _directions() - lift[..., None]  # (F, P, D)
+    proj = p @ _U - lift[..., None]  # (F, P, D)
     proj = np.where(np.asarray(foot_down)[..., None], proj, -np.inf)
     return _soft_max(proj, axis=1, tau=_TEMPERATURE)  # (F, D)
 
@@ -173,7 +173,7 @@ def support_distance(zmp: np.ndarray, support: np.ndarray, up: np.ndarray) -> np
     (F, D) (:func:`support_function`), m, shape (F,)."""
     z = np.nan_to_num(np.asarray(zmp, dtype=float)) @ _plane_basis(
         np.asarray(up, dtype=float)).T  # (F, 2)
-    return _soft_max(z @ _directions() - support, axis=1, tau=_TEMPERATURE)
+    return _soft_max(z @ _U - support, axis=1, tau=_TEMPERATURE)
 
 
 def support_margin(g: np.ndarray, vertical_force: np.ndarray, margin: float) -> np.ndarray:

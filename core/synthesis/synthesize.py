@@ -143,13 +143,13 @@ class SynthesisSettings:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, numbers.Integral) \
                     or value < least:
-                raise DataMismatchError(f"synthesis setting {name} must be a whole number "
-                                        f"of at least {least}, not {value!r}", item=name)
+                raise DataMismatchError(f"must be a whole number of at least {least}, not "
+                                        f"{value!r} (a synthesis setting)", item=name)
         for name in ("margin", "balance_weight", "gtol"):
             value = getattr(self, name)
             if not isinstance(value, numbers.Real) or not np.isfinite(value) or value < 0:
-                raise DataMismatchError(f"synthesis setting {name} must be a finite number "
-                                        f"of 0 or more, not {value!r}", item=name)
+                raise DataMismatchError(f"must be a finite number of 0 or more, not "
+                                        f"{value!r} (a synthesis setting)", item=name)
         if self.criterion not in CRITERIA:
             raise DataMismatchError(f"unknown criterion {self.criterion!r} (one of "
                                     f"{', '.join(CRITERIA)})", item="criterion")
