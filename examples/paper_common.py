@@ -14,7 +14,6 @@ import numpy as np
 from musclemotion.core.kinematics import center_of_mass
 from musclemotion.core.model import BodyModel
 from musclemotion.core.synthesis.boundary import BoundaryState
-from musclemotion.core.synthesis.postures import on_floor  # noqa: F401 (the examples')
 from musclemotion.core.zmp import contact_point_positions, default_feet, up_vector
 
 REPO = Path(__file__).resolve().parent.parent
