@@ -462,6 +462,11 @@ class StabilityConstraints:
         self._cache = {key: out}
         return out
 
+    def reset(self) -> None:
+        """Forget the cached evaluation (the next one solves the closed chain afresh from
+        the grid's current starting guess)."""
+        self._cache = {}
+
     def accept(self, x: np.ndarray) -> None:
         """Warm-start the closed-chain IK from the solution at ``x``."""
         ev = self.evaluate(x)

@@ -9,7 +9,8 @@
 3. lays out the independent coordinates' trajectories (:mod:`.layout`, :mod:`.trajectory`)
    on a grid of time samples with the contact events among them;
 4. starts from the quintics (or from a captured motion, :mod:`.initial`), first making the
-   motion feasible where it is not (legs that cannot reach, a foot through the floor);
+   motion feasible where it is not (legs that cannot reach, a foot through the floor), in
+   two ways, the start the criterion stage values lower kept (:func:`_feasible_start`);
 5. minimises the criterion (:mod:`.optimise`): where it is a sum of squares, first by
    Levenberg-Marquardt on its residuals, then by BFGS from a Gauss-Newton estimate of the
    inverse Hessian (BFGS alone, as the paper, with ``levenberg_marquardt=False``);
@@ -401,31 +402,80 @@ def _prepare(model: BodyModel, boundary: BoundaryConditions, settings: Synthesis
                     and b.value < a.value):
                 x = fitted
     stages: list[StageReport] = []
-    side = max(settings.max_iterations // 2, 10)
-
-    # feasibility: BFGS on the penalties, then Gauss-Newton from where it stalls (the
-    # closed-chain penalty has kinks where a leg straightens, which either can stall on)
     feasible = StabilityConstraints(evaluator, samples, grid, margin=settings.margin,
                                     cancel=cancel)
     if feasible.evaluate(x)["P"] > FEASIBLE_PENALTY:
-        bfgs = Objective(evaluator, samples, grid, stage="feasibility", anchor=x.copy(),
+        x = _feasible_start(evaluator, samples, grid, feasible, x, settings, stages,
+                            progress, cancel)
+    return _Prepared(model=model, boundary=boundary, samples=samples, phases=phases,
+                     adjustments=adjustments, warnings=warnings, evaluator=evaluator,
+                     grid=grid, x=x, guess=grid.guess.copy(), stages=stages)
+
+
+def _feasible_start(evaluator: MotionEvaluator, samples: SampleModel, grid: EvalGrid,
+                    feasible: StabilityConstraints, x: np.ndarray,
+                    settings: SynthesisSettings, stages: list[StageReport],
+                    progress: ProgressCallback, cancel: CancelToken) -> np.ndarray:
+    """A start with the penalties removed, from an infeasible ``x`` (legs that cannot
+    reach, a foot through the floor): the better of two ways, by the criterion stage's
+    own objective there, with the grid's IK warm start left at the one taken.
+
+    - BFGS on the penalties, then Gauss-Newton from where it stalls (the closed-chain
+      penalty has kinks where a leg straightens, which either can stall on);
+    - Gauss-Newton first (the least change of the coefficients that removes the
+      penalties), then the first way from where it stops if penalties are left. (Gauss-
+      Newton again instead of BFGS there, which takes no or few steps, ended the adult's
+      walk at J 249 instead of 14.4: where the stages end is sensitive to small changes
+      of the path, as the closed chain's IK depends on its warm start.)
+
+    Which one starts the criterion stage nearer a good optimum differs from motion to
+    motion: measured 2026-12-25 (``examples/gait.py``), the adult's walk from the first
+    way ends at J 88.9 and from the second at J 14.4 (their starts value 863 and 301),
+    the child's at 722 and 1020 (3431 and 3797). Both ways' stages are reported.
+    """
+    side = max(settings.max_iterations // 2, 10)
+    probe = Objective(evaluator, samples, grid, stage="criterion", cancel=cancel,
+                      margin=settings.margin,
+                      balance_weight=settings.balance_weight if settings.stabilise else 0.0)
+    guess0 = grid.guess.copy()
+
+    def done(xx) -> bool:
+        return feasible.evaluate(xx)["P"] < FEASIBLE_PENALTY
+
+    def bfgs_then_gauss_newton(x0: np.ndarray) -> np.ndarray:
+        bfgs = Objective(evaluator, samples, grid, stage="feasibility", anchor=x0.copy(),
                          cancel=cancel)
-        report = run_stage(bfgs, x, max_iterations=side, gtol=settings.gtol,
+        report = run_stage(bfgs, x0, max_iterations=side, gtol=settings.gtol,
                            stop=lambda e: e.parts["penalty"] < FEASIBLE_PENALTY,
                            progress=progress, cancel=cancel)
         stages.append(report)
         if report.parts["penalty"] > FEASIBLE_PENALTY:
-            again = run_gauss_newton(feasible, x, x0=report.x, stability=False,
-                                     max_evaluations=2 * side,
-                                     stop=lambda xx: feasible.evaluate(xx)["P"]
-                                     < FEASIBLE_PENALTY, progress=progress, cancel=cancel)
+            again = run_gauss_newton(feasible, x0, x0=report.x, stability=False,
+                                     max_evaluations=2 * side, stop=done,
+                                     progress=progress, cancel=cancel)
             stages.append(again)
             if again.parts["penalty"] < report.parts["penalty"]:
                 report = again
-        x = report.x
-    return _Prepared(model=model, boundary=boundary, samples=samples, phases=phases,
-                     adjustments=adjustments, warnings=warnings, evaluator=evaluator,
-                     grid=grid, x=x, guess=grid.guess.copy(), stages=stages)
+        return report.x
+
+    def gauss_newton_first(x0: np.ndarray) -> np.ndarray:
+        first = run_gauss_newton(feasible, x0, x0=x0, stability=False,
+                                 max_evaluations=2 * side, stop=done, progress=progress,
+                                 cancel=cancel)
+        stages.append(first)
+        if first.parts["penalty"] <= FEASIBLE_PENALTY:
+            return first.x
+        return bfgs_then_gauss_newton(first.x)
+
+    candidates = []
+    for way in (bfgs_then_gauss_newton, gauss_newton_first):
+        grid.guess = guess0.copy()
+        feasible.reset()
+        xx = way(x)
+        probe.reset()
+        candidates.append((probe.evaluate(xx, gradient=False).value, xx, grid.guess.copy()))
+    _, x, grid.guess = min(candidates, key=lambda c: c[0])
+    return x
 
 
 def _optimise(prepared: _Prepared, settings: SynthesisSettings, output_times, began: float,
