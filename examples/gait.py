@@ -2,7 +2,9 @@
 
 Two frames of OpenSim's walking example (``gait2354_walk``, subject01: OpenSim 4.6's IK
 result, 60 Hz) 0.1 s before the left foot leaves the ground and 0.1 s after it lands again
-(the contact events from the force plates), carried onto the paper's 94-muscle body by
+(the contact events from the force plates; a treadmill walk, so the stance foot moves
+back with the belt, 1.1 m/s, and the synthesised one does too, between its captured
+boundary poses), carried onto the paper's 94-muscle body by
 coordinate name (the pelvis translations scaled by the hip heights), and synthesised under
 minimum muscle action -- for the adult body at the subject's height and mass and for the
 paper's child (its segments in a child's proportions, PCSA a tenth of the adult's). The

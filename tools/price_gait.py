@@ -7,7 +7,8 @@ on the capture's frames, and prints: the criterion per sample in single and in d
 support, the muscles whose mean squared activation in single support differs most, and
 the mean absolute stance-leg torques. Measured 2026-12-25 on the adult (docs/synthesis.md,
 "The captured walk is cheaper than the optimum found"): synthesised 141.5 / 98.1 per
-sample, captured 2.1 / 146.0.
+sample, captured 2.1 / 146.0; after the feasible start's second way (later that day,
+"The feasible start, the treadmill and double support's price"): synthesised 17.1 / 11.2.
 
 Usage::
 
