@@ -54,8 +54,9 @@ from .contact import (
     full_state,
 )
 from .criteria import SampleModel
+from .objective import zmp_support_distance
 from .phases import FootChain, trunk_coordinates
-from .support import signed_distance, smooth_signed_distance
+from .support import signed_distance
 
 __all__ = ["PostureAdjustment", "motion_stability", "posture_zmp", "stabilise_posture",
            "zmp_distances"]
@@ -177,9 +178,7 @@ def stabilise_posture(samples: SampleModel, chains: tuple[FootChain, ...],
         down = np.repeat(np.array([contact], dtype=bool), V.shape[0], axis=0)
         full = full_state(model, q, qd, qdd)
         out = samples.evaluate(*full, down, muscles=False)
-        g = smooth_signed_distance(out.zmp, out.sole, out.sole @ samples.up,
-                                   down[:, samples._owner], samples.floor, samples.tolerance,
-                                   samples.up)
+        g = zmp_support_distance(samples, full[0], out, down)
         change = np.sum(((q - state.q[None]) / per_unit) ** 2, axis=1)
         return g + samples.penalty(full[0], out, res, down), change  # unreachable is out
 
@@ -285,7 +284,5 @@ def zmp_distances(samples: SampleModel, q: np.ndarray, qd: np.ndarray, qdd: np.n
     out = samples.evaluate(*full, contact, muscles=False)
     st = stability(out.zmp, out.sole, out.sole_down, out.vertical_force, samples.up)
     distance = np.where(st.in_contact, st.distance, np.inf)
-    smooth = smooth_signed_distance(out.zmp, out.sole, out.sole @ samples.up,
-                                    contact[:, samples._owner], samples.floor,
-                                    samples.tolerance, samples.up)
+    smooth = zmp_support_distance(samples, full[0], out, contact)
     return st.inside, distance, smooth
