@@ -53,7 +53,7 @@ def test_the_internal_wrench_leaves_the_whole_body_alone(body):
     q, feet = _standing(body)
     sm = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0])
     acts = sm.internal_wrench_actuators(q, np.ones((q.shape[0], 2), bool))
-    assert acts.forces.shape == (q.shape[0], 5, body.n_coordinates)
+    assert acts.forces.shape == (q.shape[0], 6, body.n_coordinates)
     root = [body.coordinate_index(c) for c in ("pelvis_tilt", "pelvis_list",
                                                 "pelvis_rotation", "pelvis_tx",
                                                 "pelvis_ty", "pelvis_tz")]

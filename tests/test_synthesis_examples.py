@@ -49,8 +49,13 @@ def test_kick_stabilises_the_final_posture_and_shifts_the_body() -> None:
     adjusted until its ZMP is inside the support foot by the margin; the motion is then
     stable at every sample; before lift-off the trunk bends towards the support leg and
     the centre of mass moves towards the support foot fast enough that its capture point
-    is over that foot at lift-off (the anticipatory postural adjustment)."""
-    report = _example("kick").run(**QUICK)
+    is over that foot at lift-off (the anticipatory postural adjustment). At the example's
+    own settings (about 30 s): the centre of mass moves 1.4 mm, and its capture point is
+    0.7 mm inside the foot's edge; its velocity, which the capture point counts, is what
+    brings the body over the foot. At the quick settings, since the internal wrench's
+    units were doubled (2026-12-25), the centre of mass moves 0.76 mm (1.13 mm before) and
+    the capture point ends 0.3 mm beyond the foot's edge (2.3 mm inside before)."""
+    report = _example("kick").run()
     assert report["end_posture_adjusted"]
     assert report["end_zmp_outside_before_m"] > 0.0
     assert report["end_zmp_outside_after_m"] <= -0.0049

@@ -187,6 +187,20 @@ class SampleOutputs:
     extra: dict = field(default_factory=dict)
 
 
+#: Columns of the feet's internal wrench in double support
+#: (:meth:`SampleModel.internal_wrench_columns`).
+INTERNAL_COLUMNS = 6
+#: Body weights of internal force (horizontal or vertical pair) that cost as much as a
+#: muscle at full activation. 1 and :data:`INTERNAL_MOMENT_UNIT` 0.2 since 2026-12-25;
+#: before, 0.5 and 0.1 and no vertical pair, under which the captured walk of
+#: ``examples/gait.py`` cost J 30.8 (its push-off asked the trailing gastrocnemius for
+#: 3.6 times its strength), and 1.43 with these (``docs/synthesis.md``).
+INTERNAL_FORCE_UNIT = 1.0
+#: Body weight times metres of internal moment that cost as much as a muscle at full
+#: activation (the whole weight's centre of pressure moved 20 cm, most of a foot).
+INTERNAL_MOMENT_UNIT = 0.2
+
+
 class SampleModel:
     """The per-sample part of the criteria for one model and one set of feet.
 
@@ -452,37 +466,42 @@ class SampleModel:
 
     def internal_wrench_columns(self, J: np.ndarray, o: np.ndarray, centroids: np.ndarray,
                                 contact: np.ndarray) -> np.ndarray:
-        """What the internal wrench between two feet down asks of the joints (F, n, 5).
+        """What the internal wrench between two feet down asks of the joints (F, n, 6).
 
         In double support the ground reaction's split between the feet is a closed chain's
         indeterminacy: the paper's rule fixes it, each foot taking a fraction of the whole
         wrench. On top of that split the feet may exert on each other, through the ground,
-        a horizontal force pair (equal and opposite, at their contact centroids) and a
-        moment pair; neither changes the whole reaction, its ZMP or the feet's vertical
-        loads. The muscle-force problem chooses them with the forces
-        (:func:`.forces.smooth_forces`' free unknowns), each costing ``(f / F_u)^2`` and
-        ``(m / M_u)^2`` with ``F_u`` half of body weight and ``M_u`` half of body weight
-        times 0.2 m (half the weight moved 20 cm on a foot): a unit costs what one muscle
-        at full activation costs -- our choice, standing in for the friction and centre of
-        pressure limits (with a tenth of body weight and that over 10 cm, the walk's double
-        support cost 124 s, nearly the fixed split's 144 s; with these, 31 s): the
-        muscles, not a fixed rule, decide how the legs share the load. A force
-        pair lets a wide stance's legs push apart along themselves; a moment pair moves
-        each foot's centre of pressure from the ZMP onto its own sole.
+        a horizontal force pair (equal and opposite, at their contact centroids), a moment
+        pair, and a vertical force pair (at the point midway between the centroids, so
+        that it makes no couple): none changes the whole reaction or its ZMP; the vertical
+        pair moves load from one foot to the other. The muscle-force problem chooses them
+        with the forces (:func:`.forces.smooth_forces`' free unknowns), each costing
+        ``(f / F_u)^2`` and ``(m / M_u)^2``, :data:`INTERNAL_FORCE_UNIT` and
+        :data:`INTERNAL_MOMENT_UNIT` times body weight: a unit costs what one muscle at full
+        activation costs -- our choice, standing in for the floor's limits (a foot only
+        pushes, its centre of pressure stays on its sole), so that the muscles, not a fixed
+        rule, decide how the legs share the load. A horizontal force pair lets a wide
+        stance's legs push apart along themselves; a moment pair moves each foot's centre
+        of pressure from the ZMP onto its own sole; the vertical pair unloads a foot about
+        to leave (with the paper's fractions the trailing foot still carries 41 % of the
+        weight 0.1 s before it leaves the ground).
 
-        Columns: the force pair along the two horizontal axes, then the moment pair about
-        x, y and z, in ground; zero where a foot is up.
+        Columns: the force pair along the two horizontal axes, the moment pair about x, y
+        and z, in ground, then the vertical force pair; zero where a foot is up.
         """
         F = J.shape[0]
         weight = self.model.mass * float(np.linalg.norm(self.model.gravity))
-        unit = np.zeros((5, 6))  # [moment about the origin; force] per unit of each column
-        unit[:2, 3:] = 0.5 * weight * self._horizontal
-        unit[2:, :3] = 0.1 * weight * np.eye(3)
-        cols = np.zeros((F, J.shape[-1], 5))
+        unit = np.zeros((INTERNAL_COLUMNS, 6))  # [moment about the origin; force] per unit
+        unit[:2, 3:] = INTERNAL_FORCE_UNIT * weight * self._horizontal
+        unit[2:5, :3] = INTERNAL_MOMENT_UNIT * weight * np.eye(3)
+        unit[5, 3:] = INTERNAL_FORCE_UNIT * weight * self.up
+        middle = centroids.mean(axis=1)
+        cols = np.zeros((F, J.shape[-1], INTERNAL_COLUMNS))
         both = contact.all(axis=1)
         for k, sign in ((0, 1.0), (1, -1.0)):
-            w = sign * np.broadcast_to(unit, (F, 5, 6)).copy()
+            w = sign * np.broadcast_to(unit, (F, INTERNAL_COLUMNS, 6)).copy()
             w[:, :2, :3] = np.cross(centroids[:, k, None, :], w[:, :2, 3:])
+            w[:, 5, :3] = np.cross(middle, w[:, 5, 3:])
             n_origin = w[..., :3] - np.cross(o[:, self.feet[k].load_body, None, :], w[..., 3:])
             # the muscles supply what the wrench on the foot takes off: + J' w
             cols += (np.einsum("fin,fji->fnj", J[:, k, :3], n_origin)
@@ -498,7 +517,7 @@ class SampleModel:
         same = (~is_base & (q == q[base_of]).all(axis=1)
                 & (contact == contact[base_of]).all(axis=1))
         own = np.flatnonzero(~same)
-        cols = np.empty((q.shape[0], J.shape[-1], 5))
+        cols = np.empty((q.shape[0], J.shape[-1], INTERNAL_COLUMNS))
         cols[own] = self.internal_wrench_columns(J[own], o[own], centroids[own], contact[own])
         shared = np.flatnonzero(same)
         cols[shared] = cols[base_of[shared]]
@@ -525,7 +544,7 @@ class SampleModel:
                                             self.contact_centroids(sole), contact)
         cols[:, ~self.actuated] = 0.0
         names = tuple(f"internal_{a}" for a in ("force_1", "force_2", "moment_x",
-                                                "moment_y", "moment_z"))
+                                                "moment_y", "moment_z", "force_vertical"))
         K = len(names)
         return ActuatorColumns(names, ("internal",) * K, cols.transpose(0, 2, 1),
                                np.ones(K), np.full(K, -np.inf), np.full(K, np.inf))
