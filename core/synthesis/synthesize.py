@@ -429,9 +429,10 @@ def _feasible_start(evaluator: MotionEvaluator, samples: SampleModel, grid: Eval
       of the path, as the closed chain's IK depends on its warm start.)
 
     Which one starts the criterion stage nearer a good optimum differs from motion to
-    motion: measured 2026-12-25 (``examples/gait.py``), the adult's walk from the first
-    way ends at J 88.9 and from the second at J 14.4 (their starts value 863 and 301),
-    the child's at 722 and 1020 (3431 and 3797). Both ways' stages are reported.
+    motion: measured 2026-12-25 (``examples/gait.py``, before the internal wrench's units
+    were doubled), the adult's walk from the first way ends at J 88.9 and from the second
+    at J 14.4 (their starts value 863 and 301), the child's at 722 and 1020 (3431 and
+    3797). Both ways' stages are reported.
     """
     side = max(settings.max_iterations // 2, 10)
     probe = Objective(evaluator, samples, grid, stage="criterion", cancel=cancel,
