@@ -514,16 +514,16 @@ def level_feet(model: BodyModel, state: BoundaryState, *, feet: tuple[Foot, ...]
     return replace(state, q=q), changes
 
 
-def lift_root(model: BodyModel, q: np.ndarray, lift: float) -> None:
-    """Move the posture ``q`` (n,) ``lift`` m up, in place, along the root's vertical
-    translation (the first root translation within 8 degrees of up); unchanged where the
-    root has none."""
+def lift_root(model: BodyModel, q: np.ndarray, lift) -> None:
+    """Move postures ``q`` ((n,) or (F, n)) ``lift`` m up (a number, or (F,)), in place,
+    along the root's vertical translation (the first root translation within 8 degrees of
+    up); unchanged where the root has none."""
     up = up_vector(model)
     for j in sorted(set(root_coordinates(model))):
         axis = _translation_axis(model, j)
         if model.coordinates[j].kind == "translational" and axis is not None \
                 and abs(axis @ up) > 0.99:
-            q[j] += lift * float(np.sign(axis @ up))
+            q[..., j] += np.asarray(lift, dtype=float) * float(np.sign(axis @ up))
             return
 
 

@@ -32,8 +32,7 @@ def on_floor(model: BodyModel, q: np.ndarray, floor: float = 0.0) -> np.ndarray:
     q = np.array(q, dtype=float)
     frames = np.atleast_2d(q)
     pos, _ = contact_point_positions(model, frames, default_feet(model))
-    for frame, lowest in zip(frames, (pos @ up_vector(model)).min(axis=1), strict=True):
-        lift_root(model, frame, floor - float(lowest))
+    lift_root(model, frames, floor - (pos @ up_vector(model)).min(axis=1))
     return frames.reshape(q.shape)
 
 

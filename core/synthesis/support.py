@@ -151,8 +151,8 @@ def smooth_signed_distance(zmp: np.ndarray, points: np.ndarray, heights: np.ndar
 
 
 #: The support function's horizontal directions, (2, D).
-_U = np.stack([np.cos(np.linspace(0.0, 2.0 * np.pi, _DIRECTIONS, endpoint=False)),
-               np.sin(np.linspace(0.0, 2.0 * np.pi, _DIRECTIONS, endpoint=False))])
+_ANGLES = np.linspace(0.0, 2.0 * np.pi, _DIRECTIONS, endpoint=False)
+_U = np.stack([np.cos(_ANGLES), np.sin(_ANGLES)])
 
 
 def support_function(points: np.ndarray, heights: np.ndarray, foot_down: np.ndarray,

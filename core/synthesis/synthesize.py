@@ -386,15 +386,13 @@ def _prepare(model: BodyModel, boundary: BoundaryConditions, settings: Synthesis
                          f"{settings.initial!r}")
     if settings.initial == "motion" and reference is None:
         raise DataMismatchError("initial='motion' needs the captured motion")
+    probe = None  # the criterion stage's objective, made where starts are compared
     if settings.initial != "quintic" and reference is not None:
         fitted = fit_to_motion(evaluator, *reference)
         if settings.initial == "motion":
             x = fitted
         else:  # the better start of the two, by the criterion stage's own objective
-            probe = Objective(evaluator, samples, grid, stage="criterion", cancel=cancel,
-                              margin=settings.margin,
-                              balance_weight=settings.balance_weight
-                              if settings.stabilise else 0.0)
+            probe = _criterion_probe(evaluator, samples, grid, settings, cancel)
             a, b = probe.evaluate(x, gradient=False), probe.evaluate(fitted, gradient=False)
             # a start the legs cannot follow (a captured motion carried onto another body)
             # is not taken: the criterion is only compared between feasible motions
@@ -406,19 +404,30 @@ def _prepare(model: BodyModel, boundary: BoundaryConditions, settings: Synthesis
                                     cancel=cancel)
     if feasible.evaluate(x)["P"] > FEASIBLE_PENALTY:
         x = _feasible_start(evaluator, samples, grid, feasible, x, settings, stages,
-                            progress, cancel)
+                            progress, cancel, probe=probe)
     return _Prepared(model=model, boundary=boundary, samples=samples, phases=phases,
                      adjustments=adjustments, warnings=warnings, evaluator=evaluator,
                      grid=grid, x=x, guess=grid.guess.copy(), stages=stages)
 
 
+def _criterion_probe(evaluator: MotionEvaluator, samples: SampleModel, grid: EvalGrid,
+                     settings: SynthesisSettings, cancel: CancelToken) -> Objective:
+    """The criterion stage's objective for comparing starts (its ``J_ref`` the quintics'
+    criterion, computed once, when it is made)."""
+    return Objective(evaluator, samples, grid, stage="criterion", cancel=cancel,
+                     margin=settings.margin,
+                     balance_weight=settings.balance_weight if settings.stabilise else 0.0)
+
+
 def _feasible_start(evaluator: MotionEvaluator, samples: SampleModel, grid: EvalGrid,
                     feasible: StabilityConstraints, x: np.ndarray,
                     settings: SynthesisSettings, stages: list[StageReport],
-                    progress: ProgressCallback, cancel: CancelToken) -> np.ndarray:
+                    progress: ProgressCallback, cancel: CancelToken, *,
+                    probe: Objective | None = None) -> np.ndarray:
     """A start with the penalties removed, from an infeasible ``x`` (legs that cannot
     reach, a foot through the floor): the better of two ways, by the criterion stage's
-    own objective there, with the grid's IK warm start left at the one taken.
+    own objective there (``probe``, :func:`_criterion_probe`, if one was made already),
+    with the grid's IK warm start left at the one taken.
 
     - BFGS on the penalties, then Gauss-Newton from where it stalls (the closed-chain
       penalty has kinks where a leg straightens, which either can stall on);
@@ -435,9 +444,8 @@ def _feasible_start(evaluator: MotionEvaluator, samples: SampleModel, grid: Eval
     3797). Both ways' stages are reported.
     """
     side = max(settings.max_iterations // 2, 10)
-    probe = Objective(evaluator, samples, grid, stage="criterion", cancel=cancel,
-                      margin=settings.margin,
-                      balance_weight=settings.balance_weight if settings.stabilise else 0.0)
+    if probe is None:
+        probe = _criterion_probe(evaluator, samples, grid, settings, cancel)
     guess0 = grid.guess.copy()
 
     def done(xx) -> bool:
