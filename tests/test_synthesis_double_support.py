@@ -1,5 +1,6 @@
-"""Double support in the synthesis: the internal wrench between the feet chosen with the
-muscle forces, the normal ranges of motion, and the analysis pricing it alike."""
+"""Double support in the synthesis: the ground reaction's split between the feet chosen
+with the muscle forces (within the floor's limits, or as an internal wrench on the paper's
+fractions), the normal ranges of motion, and the analysis pricing it alike."""
 
 import numpy as np
 import pytest
@@ -7,7 +8,7 @@ import pytest
 from musclemotion.core.builtin_model import default_model
 from musclemotion.core.static_opt import muscle_forces, solve_batch
 from musclemotion.core.synthesis.criteria import SampleModel
-from musclemotion.core.synthesis.forces import BARRIER, smooth_forces
+from musclemotion.core.synthesis.forces import BARRIER, free_values, smooth_forces
 from musclemotion.core.synthesis.postures import leg_posture, on_floor
 from musclemotion.core.synthesis.ranges import normal_ranges
 from musclemotion.core.zmp import default_feet
@@ -51,7 +52,7 @@ def test_the_internal_wrench_leaves_the_whole_body_alone(body):
     """A force or moment pair between the feet is internal: nothing on the pelvis's six
     coordinates, only on the legs'."""
     q, feet = _standing(body)
-    sm = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0])
+    sm = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0], floor_limits=False)
     acts = sm.internal_wrench_actuators(q, np.ones((q.shape[0], 2), bool))
     assert acts.forces.shape == (q.shape[0], 6, body.n_coordinates)
     root = [body.coordinate_index(c) for c in ("pelvis_tilt", "pelvis_list",
@@ -75,7 +76,8 @@ def test_the_muscles_share_the_load_cheaper_and_the_analysis_agrees(body):
     both = np.ones((q.shape[0], 2), bool)
     fixed = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0],
                         internal_wrench=False)
-    free = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0])
+    free = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0],
+                       floor_limits=False)
     a_fixed = fixed.evaluate(q, qd, qd, both).muscles.activation
     out = free.evaluate(q, qd, qd, both)
     a_free = out.muscles.activation
@@ -83,6 +85,123 @@ def test_the_muscles_share_the_load_cheaper_and_the_analysis_agrees(body):
     analysed = muscle_forces(body, q, qd, out.tau, passive_joint_moments=False,
                              extra_actuators=free.internal_wrench_actuators(q, both))
     assert np.max(np.abs(analysed.activation - a_free)) < 0.02
+
+
+def test_bounded_unknowns_solve_the_same_problem_as_the_bounded_solver():
+    """``min sum z^2 + sum u^2 + sum v^2, A z + C u + B v = b, z, u >= 0`` (the floor's
+    sole-point pushes ``u``, its free unknowns ``v``), rows of A all zero included (the
+    root coordinates'): the smooth dual against the analysis' bounded solver."""
+    rng = np.random.default_rng(11)
+    F, m, p, s, r = 3, 6, 12, 5, 2
+    A = rng.normal(size=(F, m, p))
+    A[:, -2:] = 0.0
+    C = rng.normal(size=(F, m, s))
+    B = rng.normal(size=(F, m, r)) * 0.5
+    b = rng.normal(size=(F, m)) * 2.0
+    z, lam = smooth_forces(A, b, free=B, bounded=C)
+    v = free_values(A, B, lam)
+    assert z.shape == (F, p + s) and z.min() > 0.0
+    assert np.allclose(np.einsum("fmp,fp->fm", np.concatenate([A, C], axis=2), z)
+                       + np.einsum("fmr,fr->fm", B, v), b, atol=1e-6)
+    # the bounded solver on the same scaled rows (the smooth problem's scaling)
+    scale = np.max(np.abs(A), axis=2)
+    scale = np.where(scale > 0, scale, 1.0)[..., None]
+    lb = np.concatenate([np.zeros(p + s), np.full(r, -np.inf)])
+    ref = solve_batch(np.concatenate([A, C, B], axis=2) / scale, b / scale[..., 0], lb,
+                      np.full(p + s + r, np.inf), 2.0)
+    assert np.max(np.abs(z - ref.z[:, :p + s])) < 3 * np.sqrt(BARRIER)
+    assert np.max(np.abs(v - ref.z[:, p + s:])) < 3 * np.sqrt(BARRIER)
+
+
+def test_the_floor_pushes_within_each_foot_and_makes_the_whole_reaction(body):
+    """Standing on bent knees: each foot pushes (no pull) with its centre of pressure
+    within its sole points' hull, the two feet's wrenches sum to the reaction Newton-Euler
+    needs, the muscles pay less than under the paper's fixed fractions, and a heel raised
+    above the contact tolerance carries nothing."""
+    from musclemotion.core.dynamics import newton_euler
+    from musclemotion.core.zmp import center_of_pressure
+
+    q, feet = _standing(body)
+    qd = np.zeros_like(q)
+    both = np.ones((q.shape[0], 2), bool)
+    sm = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0])
+    fixed = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0],
+                        internal_wrench=False)
+    out = sm.evaluate(q, qd, qd, both)
+    wrench = out.extra["floor_wrench"]
+    root = newton_euler(body, q, qd, qd).root_wrench
+    weight = body.mass * 9.81
+    assert np.abs(wrench.sum(axis=1) - root).max() < 1e-3 * weight
+    up = sm.up
+    vertical = wrench[..., 3:] @ up
+    assert vertical.min() > 0.05 * weight
+    assert out.muscles.floor_push.min() > 0.0
+    a = out.muscles.activation
+    assert np.sum(a ** 2) < np.sum(fixed.evaluate(q, qd, qd, both).muscles.activation ** 2)
+    # each foot's centre of pressure is its pushes' weighted mean of its sole points
+    # (so within their hull): no moment moved it off them
+    owner = sm._owner
+    for k in range(2):
+        push = out.muscles.floor_push[:, owner == k]
+        mean = (push[..., None] * out.sole[:, owner == k]).sum(axis=1) / push.sum(
+            axis=1)[:, None]
+        cop, _ = center_of_pressure(wrench[:, k], up, 0.0)
+        flat = np.abs(up) < 0.5
+        assert np.abs(cop[:, flat] - mean[:, flat]).max() < 1e-3
+    # the left heel 5 cm up: its push is gone
+    heel = [i for i, pt in enumerate(p for f in feet for p in f.points)
+            if pt.name.endswith("heel")]
+    raised = out.sole.copy()
+    raised[:, heel[1]] += 0.05 * up
+    weights = sm.centroid_weights(raised @ up)
+    assert weights[:, heel[1]].max() <= 1e-3 and weights[:, heel[0]].min() == 1.0
+
+
+def test_a_zmp_beyond_the_feet_costs_the_criterion_its_moments_off_the_soles(body):
+    """Where the reaction's ZMP is outside both feet no split of pushing sole points makes
+    it: the floor's moments off the soles make up the rest, and minimum muscle action pays
+    for them (a whole weight's centre of pressure 1 cm off costs a muscle at full
+    activation), so that the criterion sees a motion out of balance."""
+    from musclemotion.core.synthesis.floor import OFF_SOLE_MOMENT_UNIT
+
+    q, feet = _standing(body, frames=2)
+    qd = np.zeros_like(q)
+    qdd = np.zeros_like(q)
+    qdd[1, body.coordinate_index("pelvis_tx")] = 6.0  # m/s^2 forwards: ZMP far behind
+    both = np.ones((2, 2), bool)
+    sm = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0])
+    out = sm.evaluate(q, qd, qdd, both)
+    off = out.extra["off_sole"]
+    assert np.abs(off[0]).max() < 0.05 and np.abs(off[1]).max() > 1.0
+    full = sm.integrand(out)
+    del out.extra["off_sole"]
+    assert np.allclose(full - sm.integrand(out), np.sum(off ** 2, axis=1))
+    # the moments off the soles move the feet's centres of pressure by what is missing
+    wrench = out.extra["floor_wrench"][1].sum(axis=0)
+    assert np.allclose(wrench, newton_euler_root(body, q, qd, qdd)[1], atol=0.5)
+    assert OFF_SOLE_MOMENT_UNIT * body.mass * 9.81 * np.abs(off[1]).sum() > 10.0
+
+
+def newton_euler_root(body, q, qd, qdd):
+    from musclemotion.core.dynamics import newton_euler
+
+    return newton_euler(body, q, qd, qdd).root_wrench
+
+
+def test_the_analysis_shares_the_load_as_the_optimiser(body):
+    """The analysis of a synthesised motion takes the feet's wrenches the force problem
+    chose (:meth:`SampleModel.chosen_split`) and the bounded solver then gives the
+    optimiser's activations."""
+    q, feet = _standing(body)
+    qd = np.zeros_like(q)
+    both = np.ones((q.shape[0], 2), bool)
+    sm = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0])
+    a_opt = sm.evaluate(q, qd, qd, both).muscles.activation
+    tau, wrench = sm.chosen_split(q, qd, qd, both)
+    assert sm.internal_wrench_actuators(q, both) is None
+    analysed = muscle_forces(body, q, qd, tau, passive_joint_moments=False)
+    assert np.max(np.abs(analysed.activation - a_opt)) < 0.02
+    assert np.abs(wrench[..., 3:] @ sm.up).min() > 0.0
 
 
 def test_the_knee_stops_at_straight_whichever_way_it_flexes(body):

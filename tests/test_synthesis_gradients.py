@@ -228,7 +228,9 @@ def test_smooth_forces_match_the_static_optimisation(body) -> None:
     out = sm.evaluate(qf, qdf, qddf, np.ones((4, 2), bool), muscles=False)
     geo = muscle_geometry(body, qf)
     passive = mm.passive_force(sm.muscle_params, geo.length)
-    A, b = sm._so_system(geo.moment_arm, out.tau, passive, np.flatnonzero(sm.actuated))
+    rows = np.flatnonzero(sm.actuated)
+    A, moments = sm._so_parts(geo.moment_arm, passive, rows)
+    b = out.tau[:, rows] - moments
     z, _ = smooth_forces(A, b)
     reference = solve_batch(A, b, 0.0, np.inf, 2.0).z
     assert np.abs(z - reference).max() < np.sqrt(BARRIER)

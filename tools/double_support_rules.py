@@ -1,4 +1,4 @@
-"""Price motions under five rules for sharing the ground reaction in double support.
+"""Price motions under six rules for sharing the ground reaction in double support.
 
 Prints the muscle-action criterion ``J`` of two motions, with the muscles it charges
 most, under each rule:
@@ -12,12 +12,15 @@ most, under each rule:
 - ``a-frame``: ``w_k`` of the vertical force at foot k's centroid, pointing at the point of
   the reaction's line of action at the centre of mass's height (each leg pushes along
   itself); what does not add up shared by ``w_k``;
-- ``muscles``: the ``paper`` split plus the internal wrench between the feet that the
+- ``pairs``: the ``paper`` split plus the internal wrench between the feet that the
   muscle-force problem chooses
-  (:meth:`musclemotion.core.synthesis.criteria.SampleModel.internal_wrench_columns`; what
-  the synthesis uses);
-- ``muscles-zmp``: the same with the distances measured from the ZMP, the centre of
-  gravity projected along the reaction (``SampleModel(zmp_sharing=True)``).
+  (:meth:`musclemotion.core.synthesis.criteria.SampleModel.internal_wrench_columns`; the
+  synthesis' rule from 2026-12-23 to the eighth session (2026-12-25));
+- ``pairs-zmp``: the same with the distances measured from the ZMP, the centre of
+  gravity projected along the reaction (``SampleModel(zmp_sharing=True)``);
+- ``floor``: the split as an unknown of the muscle-force problem within the floor's
+  limits, every sole point pushing and none pulling (:mod:`musclemotion.core.synthesis.
+  floor`; what the synthesis uses).
 
 The motions: the captured half cycle of ``gait2354_walk`` carried onto the adult body (as
 ``examples/gait.py``), and the squat of ``examples/squat.py`` synthesised under minimum
@@ -40,7 +43,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / "examples"))
 
-RULES = ("paper", "lever", "a-frame", "muscles", "muscles-zmp")
+RULES = ("paper", "lever", "a-frame", "pairs", "pairs-zmp", "floor")
 
 
 def shares(rule: str, need, weights, centroids, com, up, floor) -> np.ndarray:
@@ -82,10 +85,10 @@ def price(model, feet, floor, times, q, qd, qdd, contact) -> dict:
     names = [m.name for m in model.muscles]
     result = {}
     for rule in RULES:
-        if rule.startswith("muscles"):
-            zmp = rule == "muscles-zmp"
+        if rule in ("pairs", "pairs-zmp", "floor"):
             free = SampleModel(model, feet, floor, "muscle-action", q_reference=q[0],
-                               zmp_sharing=zmp)
+                               zmp_sharing=rule == "pairs-zmp",
+                               floor_limits=rule == "floor")
             o = free.evaluate(q, qd, qdd, contact, muscles=True)
             L, mus = free.integrand(o), o.muscles
             total = (mus.activation ** 2).sum(axis=0)

@@ -9,11 +9,13 @@ At every time sample the motion's state gives (:class:`SampleModel`):
   :func:`~musclemotion.core.external_loads.share_ground_reaction`, computed here from one
   Newton-Euler pass: its root wrench is the reaction needed, its body poses give the
   centre of mass and the soles, and the shares act through the load bodies' Jacobians,
-  ``tau = tau_free - sum_k J_k' w_k``; the same numbers, tested); on top of that split the
-  muscle-force problem chooses the feet's internal wrench
-  (:meth:`SampleModel.internal_wrench_columns`): the split of a closed chain's load is
-  the muscles' to choose, not a fixed rule's (``tools/double_support_rules.py`` prices
-  the alternatives);
+  ``tau = tau_free - sum_k J_k' w_k``; the same numbers, tested). Under the muscle
+  criteria the split between two feet down is the muscle-force problem's to choose
+  instead, within the floor's limits (:mod:`.floor`: every sole point pushes, none pulls):
+  the split of a closed chain's load is the muscles', not a fixed rule's
+  (``tools/double_support_rules.py`` prices the alternatives; until the eighth session,
+  2026-12-25, an internal wrench priced per unit on top of the paper's split,
+  :meth:`SampleModel.internal_wrench_columns`, ``floor_limits=False``);
 - the ZMP (the centre of pressure of that ground reaction) and the support polygon of the
   sole points on the floor;
 - muscle forces and activations (the paper's section 3.6): passive forces first
@@ -85,7 +87,8 @@ from ..model import BodyModel
 from ..muscle_geometry import muscle_geometry
 from ..synthesis_names import CRITERIA, DEFAULT_CRITERION
 from ..zmp import Foot, center_of_pressure, up_vector
-from .forces import linearised_forces, smooth_forces
+from .floor import OFF_SOLE_COLUMNS, FloorColumns, floor_columns
+from .forces import free_values, linearised_forces, smooth_forces
 from .phases import free_coordinates, root_coordinates
 from .ranges import normal_ranges
 
@@ -138,6 +141,11 @@ class MuscleOutputs:
     passive : ndarray, shape (F, M)
         N.
     active_set : ndarray of bool, shape (F, M)
+    floor_push : ndarray, shape (F, P), optional
+        With the floor's limits (:mod:`.floor`): each sole point's push, in units of
+        :data:`.floor.SOLE_FORCE_UNIT` body weights (zero where one foot is down).
+    floor_free : ndarray, shape (F, 2 * FREE_PER_FOOT), optional
+        With the floor's limits: its free unknowns, in their units.
     """
 
     tendon_force: np.ndarray
@@ -148,6 +156,8 @@ class MuscleOutputs:
     arm_index: np.ndarray
     passive: np.ndarray
     active_set: np.ndarray
+    floor_push: np.ndarray | None = None
+    floor_free: np.ndarray | None = None
 
     @property
     def moment_arm(self) -> np.ndarray:
@@ -228,8 +238,12 @@ class SampleModel:
         The joint-range penalty's ranges are widened to include these postures (a given
         posture is never penalised).
     internal_wrench : bool
-        The muscle-force problem chooses the feet's internal wrench in double support
+        The muscle-force problem chooses how two feet down share the ground reaction:
+        within the floor's limits (``floor_limits``, :mod:`.floor`), or as the paper's
+        fractions plus an internal wrench between the feet priced per unit
         (:meth:`internal_wrench_columns`).
+    floor_limits : bool
+        See ``internal_wrench`` (True since the eighth session, 2026-12-25).
     zmp_sharing : bool
         Measure the double-support fractions' distances from the ZMP (``about="zmp"`` of
         :func:`~musclemotion.core.external_loads.share_ground_reaction`) rather than, as
@@ -254,6 +268,7 @@ class SampleModel:
                  contact_bodies: tuple[int, ...] | None = None,
                  smooth_sharing: bool = True,
                  internal_wrench: bool = True,
+                 floor_limits: bool = True,
                  zmp_sharing: bool = False,
                  boundary_postures: tuple[np.ndarray, ...] = (),
                  penalty_floor: float | None = None) -> None:
@@ -289,6 +304,9 @@ class SampleModel:
             self._on_contact_body = bodies == np.asarray(contact_bodies)[self._owner]
         self.smooth_sharing = bool(smooth_sharing)
         self.internal_wrench = bool(internal_wrench) and len(feet) == 2
+        self.floor_limits = bool(floor_limits)
+        self._roots = np.array(sorted(roots), dtype=int)
+        self.weight = model.mass * float(np.linalg.norm(model.gravity))
         self.uses_muscles = criterion in MUSCLE_CRITERIA
         self.zmp_sharing = bool(zmp_sharing)
         self.reserves = np.zeros(0, dtype=int)
@@ -423,11 +441,75 @@ class SampleModel:
         out.extra["com"] = com
         out.extra["qd"] = qd
         if self.uses_muscles if muscles is None else muscles:
-            free = None
-            if self.internal_wrench and contact.all(axis=1).any():
-                free = self._internal_wrench(J, o, centroids, contact, q, copies)
-            out.muscles = self.muscle_state(q, qd, tau, copies, free)
+            free = floor = None
+            tau_m = tau
+            both = contact.all(axis=1)
+            if self.internal_wrench and both.any():
+                if self.floor_limits:  # the feet's shares are unknowns: none given
+                    floor = self._floor_columns(J, o, sole, centroids, contact, q, copies)
+                    tau_m = np.where(both[:, None], ne_tau, tau)
+                else:
+                    free = self._internal_wrench(J, o, centroids, contact, q, copies)
+            out.muscles = self.muscle_state(q, qd, tau_m, copies, free, floor)
+            if floor is not None:
+                chosen = floor.foot_wrenches(out.muscles.floor_push, out.muscles.floor_free)
+                out.extra["floor_wrench"] = np.where(both[:, None, None], chosen,
+                                                     foot_wrench)
+                out.extra["off_sole"] = np.where(
+                    both[:, None], out.muscles.floor_free[:, list(OFF_SOLE_COLUMNS)], 0.0)
         return out
+
+    def _floor_columns(self, J, o, sole, centroids, contact, q, copies) -> FloorColumns:
+        """:func:`.floor.floor_columns` at every row, computed once for a base row and
+        the copies (see :meth:`muscle_state`) in its posture."""
+        both = contact.all(axis=1)
+        loads = [f.load_body for f in self.feet]
+
+        def at(rows):
+            return floor_columns(J[rows], o[rows], loads, sole[rows], self._owner,
+                                 self.centroid_weights(sole[rows] @ self.up),
+                                 centroids[rows], self.up, self._horizontal, self.weight,
+                                 both[rows])
+
+        if copies is None:
+            return at(slice(None))
+        base_of, is_base = copies
+        same = (~is_base & (q == q[base_of]).all(axis=1)
+                & (contact == contact[base_of]).all(axis=1))
+        own = np.flatnonzero(~same)
+        shared = np.flatnonzero(same)
+        part = at(own)
+        F = q.shape[0]
+        arrays = []
+        for a in (part.bounded, part.free, part.bounded_wrench, part.free_wrench):
+            full = np.empty((F,) + a.shape[1:])
+            full[own] = a
+            full[shared] = full[base_of[shared]]
+            arrays.append(full)
+        return FloorColumns(*arrays, part.point_foot, part.free_foot)
+
+    def chosen_split(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                     contact: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The generalised forces (F, n) and each foot's ground wrench (F, n_f, 6) with
+        the ground reaction shared as the muscle-force problem shares it (the floor's
+        limits, :mod:`.floor`; the paper's fractions where one foot is down, or without
+        the floor's limits), for the analysis of a synthesised motion (full state)."""
+        contact = np.asarray(contact, dtype=bool)
+        out = self.evaluate(q, qd, qdd, contact, muscles=False)
+        if not (self.uses_muscles and self.internal_wrench and self.floor_limits
+                and contact.all(axis=1).any()):
+            return out.tau, out.foot_wrench
+        full = self.evaluate(q, qd, qdd, contact, muscles=True)
+        wrench = full.extra["floor_wrench"]
+        J = self.load_jacobians(q)
+        o = body_transforms(self.model, q)[..., :3, 3]
+        tau = newton_euler(self.model, q, qd, qdd).tau
+        for k, foot in enumerate(self.feet):
+            w = wrench[:, k]
+            n_body = w[:, :3] - np.cross(o[:, foot.load_body], w[:, 3:])
+            tau = tau - (np.einsum("fin,fi->fn", J[:, k, :3], n_body)
+                         + np.einsum("fin,fi->fn", J[:, k, 3:], w[:, 3:]))
+        return tau, wrench
 
     def _dynamics(self, q, qd, qdd, copies):
         """Newton-Euler's generalised forces, root wrench, body rotations and origins
@@ -531,8 +613,8 @@ class SampleModel:
         or the feet have none."""
         from ..static_opt import ActuatorColumns
 
-        if not (self.internal_wrench and self.uses_muscles):
-            return None
+        if not (self.internal_wrench and self.uses_muscles) or self.floor_limits:
+            return None  # with the floor's limits the split itself is given: chosen_split
         contact = np.asarray(contact, dtype=bool)
         if not contact.all(axis=1).any():
             return None
@@ -551,7 +633,8 @@ class SampleModel:
 
     def muscle_state(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray,
                      copies: tuple[np.ndarray, np.ndarray] | None = None,
-                     free: np.ndarray | None = None) -> MuscleOutputs:
+                     free: np.ndarray | None = None,
+                     floor: FloorColumns | None = None) -> MuscleOutputs:
         """Passive forces, the uncapped ``sum (f_con/A)^2`` forces, activations.
 
         Parameters
@@ -571,16 +654,38 @@ class SampleModel:
         free : ndarray, shape (F, n, r), optional
             Generalised forces per unit of unknowns the force problem may choose besides
             the forces, at unit cost each (:meth:`internal_wrench_columns`).
+        floor : FloorColumns, optional
+            The floor's unknowns (:mod:`.floor`): the force problem then also meets the
+            root coordinates' rows (in body weights), where ``tau`` must be the
+            generalised forces with no ground reaction given to two feet down.
         """
         mp = self.muscle_params
         cols = self.columns
+        p = cols.size
         rows_c = np.flatnonzero(self.actuated)
+        extra = 0 if floor is None else self._roots.size
+        fr = bd = None
+        if floor is not None:  # the root rows after the muscles', in body weights
+            rows_x = np.concatenate([rows_c, self._roots])
+            unit = np.ones(rows_x.size)
+            unit[rows_c.size:] = 1.0 / self.weight
+            tau_x = tau[:, rows_x] * unit
+            fr = floor.free[:, rows_x] * unit[:, None]
+            bd = floor.bounded[:, rows_x] * unit[:, None]
+        else:
+            tau_x = tau[:, rows_c]
+            if free is not None:
+                fr = free[:, rows_c]
+        floor_free = None
         if copies is None:
             geo = muscle_geometry(self.model, q, table=self._table())
             L, R = geo.length, geo.moment_arm
             passive = mm.passive_force(mp, L)
-            A, b = self._so_system(R, tau, passive, rows_c)
-            z, _ = smooth_forces(A, b, free=None if free is None else free[:, rows_c])
+            A, bp = self._so_parts(R, passive, rows_c)
+            A, bp = _with_rows(A, bp, extra)
+            z, lam = smooth_forces(A, tau_x - bp, free=fr, bounded=bd)
+            if floor is not None:
+                floor_free = free_values(A, fr, lam)
             gi = np.arange(q.shape[0])
         else:
             base_of, is_base = copies
@@ -600,15 +705,24 @@ class SampleModel:
             pb, k = both[:B.size], (both[B.size:] - both[:B.size]) / _PASSIVE_STEP
             passive_g = pb[of_g] + k[of_g] * (L_all - L_b[of_g])
             A_g, bp_g = self._so_parts(R_all, passive_g, rows_c)
-            b = tau[:, rows_c] - bp_g[gi]
-            z = np.empty((q.shape[0], len(cols)))
-            fr = None if free is None else free[:, rows_c]
+            A_g, bp_g = _with_rows(A_g, bp_g, extra)
+            b = tau_x - bp_g[gi]
+            z = np.empty((q.shape[0], p + (0 if bd is None else bd.shape[2])))
             z[B], lam, H = smooth_forces(A_g[:B.size], b[B],
-                                         free=None if fr is None else fr[B], hessian=True)
+                                         free=None if fr is None else fr[B],
+                                         bounded=None if bd is None else bd[B],
+                                         hessian=True)
+            lam_all = np.empty((q.shape[0], lam.shape[1]))
+            lam_all[B] = lam
             if C.size:  # one Newton step from the base row's solution: exact to first order
-                z[C] = linearised_forces(A_g, b[C], lam[bi[C]], H, rows=gi[C],
-                                         free=None if fr is None else fr[C], of=bi[C])
+                z[C], lam_all[C] = linearised_forces(
+                    A_g, b[C], lam[bi[C]], H, rows=gi[C], free=None if fr is None else fr[C],
+                    bounded=None if bd is None else bd[C], of=bi[C], with_multipliers=True)
+            if floor is not None:
+                floor_free = free_values(A_g, fr, lam_all, rows=gi)
             L, R, passive = L_all[gi], R_all, passive_g[gi]
+        floor_push = z[:, p:] if floor is not None else None
+        z = z[:, :p]
         active = z > 0.0
         force = passive + z * cols
         # v = -R qd over the coordinates some moment arm is not zero for
@@ -618,7 +732,7 @@ class SampleModel:
             a = self.activations(force, L, v)
         else:
             a = self._copied_activations(force, L, v, B, bi, gi == bi)
-        return MuscleOutputs(force, a, L, v, R, gi, passive, active)
+        return MuscleOutputs(force, a, L, v, R, gi, passive, active, floor_push, floor_free)
 
     def _copied_activations(self, force, L, v, B, bi, same) -> np.ndarray:
         """:meth:`activations` (F, M) where the copies whose geometry is their base
@@ -687,10 +801,6 @@ class SampleModel:
         Ra = np.ascontiguousarray(R[:, :, rows])  # (G, p, m)
         A = Ra.transpose(0, 2, 1) * self.columns[None, None, :]
         return A, np.matmul(passive[:, None, :], Ra)[:, 0]
-
-    def _so_system(self, R, tau, passive, rows):
-        A, bp = self._so_parts(R, passive, rows)
-        return A, tau[:, rows] - bp
 
     def _update_geometry(self, q, B, base_row, candidates):
         """The geometry of the base rows ``B`` (lengths (T, M), moment arms (T, M, n)),
@@ -774,7 +884,8 @@ class SampleModel:
             return np.sum(np.sqrt(p * p + WORK_SMOOTHING**2) - WORK_SMOOTHING, axis=1)
         a = m.activation
         return (np.sum(a * a + ACTIVATION_PENALTY * _excess(a), axis=1)
-                + np.sum((reserve / RESERVE_OPTIMAL_TORQUE) ** 2, axis=1))
+                + np.sum((reserve / RESERVE_OPTIMAL_TORQUE) ** 2, axis=1)
+                + np.sum(self._off_sole(out) ** 2, axis=1))
 
     def residuals(self, out: SampleOutputs) -> np.ndarray:
         """``r`` with ``integrand = sum r^2`` (F, K), for a Gauss-Newton Hessian: the joint
@@ -785,7 +896,19 @@ class SampleModel:
         a = out.muscles.activation
         w = np.sqrt(ACTIVATION_PENALTY)
         return np.concatenate([a, w * np.sqrt(_excess(a)),
-                               out.tau[:, self.reserves] / RESERVE_OPTIMAL_TORQUE], axis=1)
+                               out.tau[:, self.reserves] / RESERVE_OPTIMAL_TORQUE,
+                               self._off_sole(out)], axis=1)
+
+    def _off_sole(self, out: SampleOutputs) -> np.ndarray:
+        """The floor's moments off the sole points (F, 4), in units of
+        :data:`.floor.OFF_SOLE_MOMENT_UNIT`: what the floor cannot do, so the criterion
+        pays for it as for a muscle (zero where one foot is down, or without the floor's
+        limits; (F, 0) for a model with one foot)."""
+        off = out.extra.get("off_sole")
+        if off is None:
+            return np.zeros((out.tau.shape[0], len(OFF_SOLE_COLUMNS) if len(self.feet) == 2
+                             else 0))
+        return off
 
     def penalty(self, q: np.ndarray, out: SampleOutputs, residual: np.ndarray,
                 contact: np.ndarray | None = None) -> np.ndarray:
@@ -834,6 +957,16 @@ def _call_groups(rows: list[int], muscles: list[np.ndarray]) -> list[list[int]]:
                   groups[i][2] | groups[j][2])
         groups = [g for k, g in enumerate(groups) if k not in pair] + [merged]
     return [g[0] for g in groups]
+
+
+def _with_rows(A: np.ndarray, bp: np.ndarray, extra: int) -> tuple:
+    """The force problem's matrix (G, m, p) and passive moments (G, m) with ``extra`` rows
+    of zeros after (the root coordinates' rows, which no muscle acts on)."""
+    if not extra:
+        return A, bp
+    G, _, p = A.shape
+    return (np.concatenate([A, np.zeros((G, extra, p))], axis=1),
+            np.concatenate([bp, np.zeros((G, extra))], axis=1))
 
 
 def _excess(a: np.ndarray) -> np.ndarray:

@@ -36,7 +36,7 @@ import numpy as np
 
 from ..static_opt import SLACK_WEIGHT
 
-__all__ = ["BARRIER", "LINEAR_TOLERANCE", "linearised_forces", "smooth_forces"]
+__all__ = ["BARRIER", "LINEAR_TOLERANCE", "free_values", "linearised_forces", "smooth_forces"]
 
 BARRIER = 1e-5
 _TOL = 1e-13
@@ -82,7 +82,8 @@ def _dual(lam, A, b, mu, w, free=None, value: bool = True):
 def smooth_forces(A: np.ndarray, b: np.ndarray, multipliers: np.ndarray | None = None, *,
                   mu: float = BARRIER, slack_weight: float = SLACK_WEIGHT,
                   rows: np.ndarray | None = None,
-                  free: np.ndarray | None = None, hessian: bool = False) -> tuple:
+                  free: np.ndarray | None = None, bounded: np.ndarray | None = None,
+                  hessian: bool = False) -> tuple:
     """Solve the barrier-smoothed force problem for every sample.
 
     With ``free`` the problem has unbounded unknowns ``v`` besides the forces, costing
@@ -105,12 +106,17 @@ def smooth_forces(A: np.ndarray, b: np.ndarray, multipliers: np.ndarray | None =
     free : ndarray, shape (F, m, r), optional
         Each sample's columns of the free unknowns (in the units of ``A``'s rows, per
         unit of ``v``); never shared through ``rows``.
+    bounded : ndarray, shape (F, m, s), optional
+        Each sample's columns of further unknowns bounded below by zero and costing
+        their square, as the forces (the floor's sole-point forces,
+        :meth:`.criteria.SampleModel.floor_columns`); never shared through ``rows``.
+        They are ``z``'s last ``s`` columns.
     hessian : bool
         Also return the dual's Hessian at the solution, for :func:`linearised_forces`.
 
     Returns
     -------
-    z : ndarray, shape (F, p)
+    z : ndarray, shape (F, p) (``p + s`` with ``bounded``)
         ``f_con / (A sigma)``, positive.
     multipliers : ndarray, shape (F, m)
         For warm starts.
@@ -118,7 +124,7 @@ def smooth_forces(A: np.ndarray, b: np.ndarray, multipliers: np.ndarray | None =
         With ``hessian=True``: the negated dual Hessian at the solution (positive
         definite, in the scaled rows' units).
     """
-    As, bs, fs, eye = _scaled(A, b, rows, free, slack_weight)
+    As, bs, fs, eye = _scaled(A, b, rows, free, slack_weight, bounded=bounded)
     F = bs.shape[0]
     if multipliers is None:
         gram = np.matmul(As, As.transpose(0, 2, 1)) / 2.0 + eye
@@ -157,10 +163,25 @@ def smooth_forces(A: np.ndarray, b: np.ndarray, multipliers: np.ndarray | None =
     return z, lam
 
 
-def _scaled(A, b, rows, free, slack_weight, constant: bool = True):
-    """The rows scaled to unit largest coefficient: ``A`` (F, m, p), ``b`` (F, m), the
-    free columns (F, m, r) or None, and (``constant``) the dual's constant Hessian part
-    ((m, m) or (F, m, m))."""
+def free_values(A: np.ndarray, free: np.ndarray, multipliers: np.ndarray, *,
+                rows: np.ndarray | None = None) -> np.ndarray:
+    """The free unknowns ``v = free' lambda / 2`` (F, r) at a solution of
+    :func:`smooth_forces` (its ``multipliers``; ``A``, ``rows`` and ``free`` as given to
+    it), in units of ``free``'s columns."""
+    A = np.asarray(A, dtype=float)
+    scale = np.max(np.abs(A), axis=2)
+    scale = np.where(scale > 0, scale, 1.0)
+    if rows is not None:
+        scale = scale[rows]
+    fs = np.asarray(free, dtype=float) / scale[..., None]
+    return np.matmul(np.asarray(multipliers)[:, None, :], fs)[:, 0] / 2.0
+
+
+def _scaled(A, b, rows, free, slack_weight, constant: bool = True, bounded=None):
+    """The rows scaled to unit largest coefficient of ``A``: ``A`` (F, m, p) with the
+    bounded columns (F, m, s) after its own, ``b`` (F, m), the free columns (F, m, r) or
+    None, and (``constant``) the dual's constant Hessian part ((m, m) or (F, m, m)).
+    Rows where ``A`` is zero keep their units."""
     A = np.asarray(A, dtype=float)
     b = np.asarray(b, dtype=float)
     m = A.shape[1]
@@ -170,6 +191,9 @@ def _scaled(A, b, rows, free, slack_weight, constant: bool = True):
     if rows is not None:
         As, scale = As[rows], scale[rows]
     bs = b / scale
+    if bounded is not None:
+        As = np.concatenate([np.broadcast_to(As, (bs.shape[0],) + As.shape[1:]),
+                             np.asarray(bounded, dtype=float) / scale[..., None]], axis=2)
     eye = np.eye(m) / (2.0 * slack_weight) if constant else None
     fs = None
     if free is not None:
@@ -182,8 +206,8 @@ def _scaled(A, b, rows, free, slack_weight, constant: bool = True):
 def linearised_forces(A: np.ndarray, b: np.ndarray, multipliers: np.ndarray,
                       hessian: np.ndarray, *, mu: float = BARRIER,
                       slack_weight: float = SLACK_WEIGHT, rows: np.ndarray | None = None,
-                      free: np.ndarray | None = None,
-                      of: np.ndarray | None = None) -> np.ndarray:
+                      free: np.ndarray | None = None, bounded: np.ndarray | None = None,
+                      of: np.ndarray | None = None, with_multipliers: bool = False):
     """The forces of problems near solved ones: one Newton step of the dual from the
     solved problem's multipliers with its Hessian.
 
@@ -196,7 +220,7 @@ def linearised_forces(A: np.ndarray, b: np.ndarray, multipliers: np.ndarray,
 
     Parameters
     ----------
-    A, b, rows, free : as :func:`smooth_forces`
+    A, b, rows, free, bounded : as :func:`smooth_forces`
         The perturbed problems, F of them.
     multipliers : ndarray, shape (F, m)
         The solved problem's multipliers for each row.
@@ -204,12 +228,16 @@ def linearised_forces(A: np.ndarray, b: np.ndarray, multipliers: np.ndarray,
         The solved problem's dual Hessian for each row.
     of : ndarray of int, shape (F,), optional
         Row ``f``'s Hessian is ``hessian[of[f]]`` (each inverted once).
+    with_multipliers : bool
+        Also return the multipliers after the step (for :func:`free_values`).
 
     Returns
     -------
-    z : ndarray, shape (F, p)
+    z : ndarray, shape (F, p) (``p + s`` with ``bounded``)
+    multipliers : ndarray, shape (F, m)
+        With ``with_multipliers``.
     """
-    As, bs, fs, _ = _scaled(A, b, rows, free, slack_weight, constant=False)
+    As, bs, fs, _ = _scaled(A, b, rows, free, slack_weight, constant=False, bounded=bounded)
     lam = np.asarray(multipliers, dtype=float)
     _, grad, _, _ = _dual(lam, As, bs, mu, slack_weight, fs, value=False)
     if of is None:
@@ -221,8 +249,10 @@ def linearised_forces(A: np.ndarray, b: np.ndarray, multipliers: np.ndarray,
     # whose dual is nearly flat), the problem solved from there instead
     far = np.flatnonzero(np.max(np.abs(grad), axis=1)
                          > LINEAR_TOLERANCE * (1.0 + np.max(np.abs(bs), axis=1)))
-    if far.size:
-        z[far], _ = smooth_forces(As[far], bs[far], lam[far], mu=mu,
-                                  slack_weight=slack_weight,
-                                  free=None if fs is None else fs[far])
-    return z
+    if far.size:  # the scaled rows again (their largest coefficient of A is 1 already)
+        p = np.shape(A)[2]
+        z[far], lam[far] = smooth_forces(
+            As[far][..., :p], bs[far], lam[far], mu=mu, slack_weight=slack_weight,
+            free=None if fs is None else fs[far],
+            bounded=None if bounded is None else As[far][..., p:])
+    return (z, lam) if with_multipliers else z

@@ -112,18 +112,21 @@ def analyse_motion(model: BodyModel, samples: SampleModel, times: np.ndarray, q:
     polygon = support_polygon(out.sole, out.sole_down, samples.up, samples.floor)
     mus = None
     notes: list[str] = []
+    tau, foot_wrench = share.tau, share.foot_wrench
     if muscles and model.muscles:
+        if samples.floor_limits:  # the feet's shares as the force problem chose them
+            tau, foot_wrench = samples.chosen_split(qf, qdf, qddf, contact)
         try:
-            # as the optimiser prices it: the feet's internal wrench chosen with the
-            # forces, and the muscles' own passive forces only (:mod:`.criteria`)
-            mus = muscle_forces(model, qf, qdf, share.tau, criterion="pcsa", times=times,
+            # as the optimiser prices it: the split between two feet down chosen with
+            # the forces, and the muscles' own passive forces only (:mod:`.criteria`)
+            mus = muscle_forces(model, qf, qdf, tau, criterion="pcsa", times=times,
                                 passive_joint_moments=False,
                                 extra_actuators=samples.internal_wrench_actuators(
                                     qf, contact))
         except ValueError as error:  # a solver failure on some frame: report, go on
             notes.append(f"muscle forces not computed: {error}")
-    return MotionAnalysis(np.asarray(times, dtype=float), qf, qdf, qddf, share.tau, contact,
-                          share.foot_wrench, zmp, polygon, st, S, center_of_mass(model, qf),
+    return MotionAnalysis(np.asarray(times, dtype=float), qf, qdf, qddf, tau, contact,
+                          foot_wrench, zmp, polygon, st, S, center_of_mass(model, qf),
                           mus, residual, tuple(notes))
 
 
