@@ -59,6 +59,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="minimise the criterion by BFGS alone, as the paper (default: "
                         "Levenberg-Marquardt first where the criterion is a sum of squares, "
                         "BFGS finishing)")
+    parser.add_argument("--floor-limits", action="store_true",
+                        help="under the muscle criteria, let the muscles choose how two feet "
+                        "down share the ground reaction within the floor's limits (every sole "
+                        "point pushing, none pulling; default: the paper's fractions plus an "
+                        "internal wrench between the feet)")
     parser.add_argument("--out", type=Path, default=Path("synthesis"),
                         help="output folder (default ./synthesis)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -84,7 +89,8 @@ def run(args: argparse.Namespace) -> int:
                                  samples=args.samples, stabilise=not args.no_stabilise,
                                  max_iterations=args.max_iterations, initial=args.initial,
                                  boundary_accelerations=held,
-                                 levenberg_marquardt=not args.bfgs_only)
+                                 levenberg_marquardt=not args.bfgs_only,
+                                 floor_limits=args.floor_limits)
     bar = ProgressBar("synthesize") if not args.quiet else None
     with cancel_on_interrupt() as cancel:
         try:

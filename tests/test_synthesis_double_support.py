@@ -52,7 +52,7 @@ def test_the_internal_wrench_leaves_the_whole_body_alone(body):
     """A force or moment pair between the feet is internal: nothing on the pelvis's six
     coordinates, only on the legs'."""
     q, feet = _standing(body)
-    sm = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0], floor_limits=False)
+    sm = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0])
     acts = sm.internal_wrench_actuators(q, np.ones((q.shape[0], 2), bool))
     assert acts.forces.shape == (q.shape[0], 6, body.n_coordinates)
     root = [body.coordinate_index(c) for c in ("pelvis_tilt", "pelvis_list",
@@ -76,8 +76,7 @@ def test_the_muscles_share_the_load_cheaper_and_the_analysis_agrees(body):
     both = np.ones((q.shape[0], 2), bool)
     fixed = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0],
                         internal_wrench=False)
-    free = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0],
-                       floor_limits=False)
+    free = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0])
     a_fixed = fixed.evaluate(q, qd, qd, both).muscles.activation
     out = free.evaluate(q, qd, qd, both)
     a_free = out.muscles.activation
@@ -124,7 +123,7 @@ def test_the_floor_pushes_within_each_foot_and_makes_the_whole_reaction(body):
     q, feet = _standing(body)
     qd = np.zeros_like(q)
     both = np.ones((q.shape[0], 2), bool)
-    sm = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0])
+    sm = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0], floor_limits=True)
     fixed = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0],
                         internal_wrench=False)
     out = sm.evaluate(q, qd, qd, both)
@@ -138,8 +137,9 @@ def test_the_floor_pushes_within_each_foot_and_makes_the_whole_reaction(body):
     assert out.muscles.floor_push.min() > 0.0
     a = out.muscles.activation
     assert np.sum(a ** 2) < np.sum(fixed.evaluate(q, qd, qd, both).muscles.activation ** 2)
-    # each foot's centre of pressure is its pushes' weighted mean of its sole points
-    # (so within their hull): no moment moved it off them
+    # each foot's centre of pressure is near its pushes' weighted mean of its sole points
+    # (so within their hull): the moments off the soles, at their price, move it 6.7 mm
+    # here (4 cm at the internal moment pair's price, 0.2 W m a unit)
     owner = sm._owner
     for k in range(2):
         push = out.muscles.floor_push[:, owner == k]
@@ -147,7 +147,7 @@ def test_the_floor_pushes_within_each_foot_and_makes_the_whole_reaction(body):
             axis=1)[:, None]
         cop, _ = center_of_pressure(wrench[:, k], up, 0.0)
         flat = np.abs(up) < 0.5
-        assert np.abs(cop[:, flat] - mean[:, flat]).max() < 1e-3
+        assert np.abs(cop[:, flat] - mean[:, flat]).max() < 0.01
     # the left heel 5 cm up: its push is gone
     heel = [i for i, pt in enumerate(p for f in feet for p in f.points)
             if pt.name.endswith("heel")]
@@ -160,7 +160,7 @@ def test_the_floor_pushes_within_each_foot_and_makes_the_whole_reaction(body):
 def test_a_zmp_beyond_the_feet_costs_the_criterion_its_moments_off_the_soles(body):
     """Where the reaction's ZMP is outside both feet no split of pushing sole points makes
     it: the floor's moments off the soles make up the rest, and minimum muscle action pays
-    for them (a whole weight's centre of pressure 1 cm off costs a muscle at full
+    for them (a whole weight's centre of pressure 5 cm off costs a muscle at full
     activation), so that the criterion sees a motion out of balance."""
     from musclemotion.core.synthesis.floor import OFF_SOLE_MOMENT_UNIT
 
@@ -169,10 +169,10 @@ def test_a_zmp_beyond_the_feet_costs_the_criterion_its_moments_off_the_soles(bod
     qdd = np.zeros_like(q)
     qdd[1, body.coordinate_index("pelvis_tx")] = 6.0  # m/s^2 forwards: ZMP far behind
     both = np.ones((2, 2), bool)
-    sm = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0])
+    sm = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0], floor_limits=True)
     out = sm.evaluate(q, qd, qdd, both)
     off = out.extra["off_sole"]
-    assert np.abs(off[0]).max() < 0.05 and np.abs(off[1]).max() > 1.0
+    assert np.abs(off[0]).max() < 0.1 and np.abs(off[1]).max() > 1.0
     full = sm.integrand(out)
     del out.extra["off_sole"]
     assert np.allclose(full - sm.integrand(out), np.sum(off ** 2, axis=1))
@@ -195,7 +195,7 @@ def test_the_analysis_shares_the_load_as_the_optimiser(body):
     q, feet = _standing(body)
     qd = np.zeros_like(q)
     both = np.ones((q.shape[0], 2), bool)
-    sm = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0])
+    sm = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0], floor_limits=True)
     a_opt = sm.evaluate(q, qd, qd, both).muscles.activation
     tau, wrench = sm.chosen_split(q, qd, qd, both)
     assert sm.internal_wrench_actuators(q, both) is None

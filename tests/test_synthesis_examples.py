@@ -49,12 +49,12 @@ def test_kick_stabilises_the_final_posture_and_shifts_the_body() -> None:
     adjusted until its ZMP is inside the support foot by the margin; the motion is then
     stable at every sample; before lift-off the trunk bends towards the support leg and
     the centre of mass moves towards the support foot fast enough that its capture point
-    reaches that foot at lift-off, within 1 mm of its inner edge (the anticipatory
-    postural adjustment). At the example's own settings (about 30 s), with the feet's
-    shares within the floor's limits (the eighth session, 2026-12-25): the centre of mass
-    moves 1.2 mm and its capture point ends 0.2 mm beyond the foot's inner edge (with the
-    internal wrench before, 1.4 mm and 0.7 mm inside it); its velocity, which the capture
-    point counts, is what brings the body over the foot."""
+    is over that foot at lift-off (the anticipatory postural adjustment). At the example's
+    own settings (about 30 s): the centre of mass moves 1.4 mm, and its capture point is
+    0.7 mm inside the foot's edge; its velocity, which the capture point counts, is what
+    brings the body over the foot. At the quick settings, since the internal wrench's
+    units were doubled (2026-12-25), the centre of mass moves 0.76 mm (1.13 mm before) and
+    the capture point ends 0.3 mm beyond the foot's edge (2.3 mm inside before)."""
     report = _example("kick").run()
     assert report["end_posture_adjusted"]
     assert report["end_zmp_outside_before_m"] > 0.0
@@ -63,7 +63,7 @@ def test_kick_stabilises_the_final_posture_and_shifts_the_body() -> None:
     assert report["trunk_bending_at_lift_off_deg"] < -1.0  # negative: to the left
     assert report["com_shift_to_support_at_lift_off_m"] > 0.001
     lo, hi = report["support_foot_width_at_lift_off_m"]
-    assert lo < report["capture_point_at_lift_off_m"] < hi + 0.001
+    assert lo < report["capture_point_at_lift_off_m"] < hi
 
 
 def test_gait_half_cycle_on_the_adult_body(reference) -> None:
@@ -81,7 +81,8 @@ def test_gait_half_cycle_on_the_adult_body(reference) -> None:
 def test_command_line_writes_the_results(reference, tmp_path) -> None:
     """``musclemotion synthesize`` on OpenSim's IK result of the walking example: the
     files, OpenSim's layout of synthesized.mot and the summary's fields; ``--bfgs-only``
-    reaches the settings (BFGS alone: no Levenberg-Marquardt stage)."""
+    and ``--floor-limits`` reach the settings (BFGS alone: no Levenberg-Marquardt stage;
+    double support within the floor's limits, which the torque criterion ignores)."""
     ik = reference / "gait2354_walk" / "opensim_4.6" / "ik.mot"
     model = reference / "gait2354_walk" / "subject01_simbody.osim"
     out = tmp_path / "out"
@@ -89,7 +90,7 @@ def test_command_line_writes_the_results(reference, tmp_path) -> None:
         [sys.executable, "-P", "-m", "musclemotion.cli.main", "synthesize", str(ik), "--model",
          str(model), "--from", "0.70", "--to", "1.0", "--criterion", "torque",
          "--harmonics", "1", "--samples", "7", "--max-iterations", "5", "--events",
-         "left:off@0.7867", "--bfgs-only", "--quiet", "--out", str(out)],
+         "left:off@0.7867", "--bfgs-only", "--floor-limits", "--quiet", "--out", str(out)],
         capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert run.returncode == 0, run.stderr
     names = {p.name for p in out.iterdir()}
@@ -99,6 +100,7 @@ def test_command_line_writes_the_results(reference, tmp_path) -> None:
                 "zmp_inside_fraction", "S_before", "S_after"):
         assert key in summary
     assert summary["settings"]["levenberg_marquardt"] is False
+    assert summary["settings"]["floor_limits"] is True
     lines = (out / "synthesized.mot").read_text().splitlines()
     assert "inDegrees=yes" in lines
     header = lines[lines.index("endheader") + 1].split("\t")

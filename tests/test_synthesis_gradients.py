@@ -94,6 +94,22 @@ def test_criterion_gradient_in_double_support(body, criterion) -> None:
     _check(Objective(evaluator, sm, grid, stage="criterion", reference=1.0), x)
 
 
+def test_criterion_gradient_within_the_floors_limits(body) -> None:
+    """Double support shared within the floor's limits (the sole points' pushes bounded,
+    the root coordinates' rows in the force problem, the moments off the soles in the
+    criterion): the perturbed copies' linearised dual steps give the derivatives."""
+    evaluator, sm, grid, layout = _problem(body, "muscle-action",
+                                           end_angles={"knee_angle_r": -10,
+                                                       "knee_angle_l": -10})
+    sm.floor_limits = True
+    x = 0.3 * np.random.default_rng(1).normal(size=layout.n_unknowns)
+    objective = Objective(evaluator, sm, grid, stage="criterion", reference=1.0)
+    _check(objective, x)
+    state = evaluator.solve(grid, evaluator.independent(grid, layout.scale * x, None))
+    out = sm.evaluate(*full_state(body, state.q, state.qd, state.qdd), grid.targets.contact)
+    assert np.abs(out.extra["off_sole"]).max() > 0.1  # the moments off the soles count
+
+
 def test_gradient_through_a_swing(body) -> None:
     """With a foot off and on again, the swing leg's boundary values come from the
     closed-chain state at the events: their derivatives pass into the gradient."""

@@ -9,13 +9,13 @@ At every time sample the motion's state gives (:class:`SampleModel`):
   :func:`~musclemotion.core.external_loads.share_ground_reaction`, computed here from one
   Newton-Euler pass: its root wrench is the reaction needed, its body poses give the
   centre of mass and the soles, and the shares act through the load bodies' Jacobians,
-  ``tau = tau_free - sum_k J_k' w_k``; the same numbers, tested). Under the muscle
-  criteria the split between two feet down is the muscle-force problem's to choose
-  instead, within the floor's limits (:mod:`.floor`: every sole point pushes, none pulls):
-  the split of a closed chain's load is the muscles', not a fixed rule's
-  (``tools/double_support_rules.py`` prices the alternatives; until the eighth session,
-  2026-12-25, an internal wrench priced per unit on top of the paper's split,
-  :meth:`SampleModel.internal_wrench_columns`, ``floor_limits=False``);
+  ``tau = tau_free - sum_k J_k' w_k``; the same numbers, tested); on top of that split the
+  muscle-force problem chooses the feet's internal wrench
+  (:meth:`SampleModel.internal_wrench_columns`): the split of a closed chain's load is
+  the muscles' to choose, not a fixed rule's (``tools/double_support_rules.py`` prices
+  the alternatives). With ``floor_limits`` the split between two feet down is the
+  muscle-force problem's to choose whole, within the floor's limits (:mod:`.floor`:
+  every sole point pushes, none pulls);
 - the ZMP (the centre of pressure of that ground reaction) and the support polygon of the
   sole points on the floor;
 - muscle forces and activations (the paper's section 3.6): passive forces first
@@ -243,7 +243,7 @@ class SampleModel:
         fractions plus an internal wrench between the feet priced per unit
         (:meth:`internal_wrench_columns`).
     floor_limits : bool
-        See ``internal_wrench`` (True since the eighth session, 2026-12-25).
+        See ``internal_wrench`` (:attr:`.synthesize.SynthesisSettings.floor_limits`).
     zmp_sharing : bool
         Measure the double-support fractions' distances from the ZMP (``about="zmp"`` of
         :func:`~musclemotion.core.external_loads.share_ground_reaction`) rather than, as
@@ -268,7 +268,7 @@ class SampleModel:
                  contact_bodies: tuple[int, ...] | None = None,
                  smooth_sharing: bool = True,
                  internal_wrench: bool = True,
-                 floor_limits: bool = True,
+                 floor_limits: bool = False,
                  zmp_sharing: bool = False,
                  boundary_postures: tuple[np.ndarray, ...] = (),
                  penalty_floor: float | None = None) -> None:

@@ -25,11 +25,11 @@ raised above the contact tolerance cannot push: its column is scaled by its smoo
 contact weight (:meth:`.criteria.SampleModel.centroid_weights`, relative to the foot's
 largest), so a rising heel gives its load up smoothly.
 
-Until the eighth session (2026-12-25) the split was the paper's fractions plus an internal
-wrench (force, moment and vertical pairs between the feet) priced per unit and not
-limited: the captured
-walk of ``examples/gait.py`` asked the trailing gastrocnemius for 3.6 times its strength
-under the fractions alone (``docs/synthesis.md``).
+An option (``SynthesisSettings(floor_limits=True)``, ``--floor-limits``): by default the
+split is the paper's fractions plus an internal wrench between the feet (force, moment and
+vertical pairs) priced per unit and not limited (:meth:`.criteria.SampleModel.
+internal_wrench_columns`). Measured 2026-12-25 in ``docs/synthesis.md``, "The floor's own
+limits".
 """
 
 from __future__ import annotations
@@ -57,12 +57,15 @@ FRICTION_UNIT = 1.0
 #: Body weight times metres of moment about up on one foot per unit.
 FREE_MOMENT_UNIT = 0.2
 #: Body weight times metres of moment about a horizontal axis on one foot per unit: the
-#: whole weight's centre of pressure 1 cm off the sole points costs what a muscle at full
-#: activation costs. Dear, as it stands in for what the floor cannot do: at 0.2 (the
-#: internal moment pair's unit, ``criteria.INTERNAL_MOMENT_UNIT``) the muscles of a
-#: body standing on bent knees moved each foot's centre of pressure 4 cm off its sole
-#: points' mean to spare themselves (``tests/test_synthesis_double_support.py``).
-OFF_SOLE_MOMENT_UNIT = 0.01
+#: whole weight's centre of pressure 5 cm off the sole points costs what a muscle at full
+#: activation costs, in the force problem and in minimum muscle action. Dear, as it
+#: stands in for what the floor cannot do: at 0.2 (the internal moment pair's unit,
+#: ``criteria.INTERNAL_MOMENT_UNIT``) the muscles of a body standing on bent knees moved
+#: each foot's centre of pressure 4 cm off its sole points' pushes to spare themselves
+#: (6.7 mm at 0.05; ``tests/test_synthesis_double_support.py``). Not dearer: at 0.01 the
+#: adult gait's criterion stage stopped on a loss of precision after 7 iterations and
+#: its stabilised optimum cost J 146 (J 9.9 at 0.05; ``docs/synthesis.md``).
+OFF_SOLE_MOMENT_UNIT = 0.05
 #: Free unknowns per foot: horizontal force along two axes, moment about up, moment about
 #: the two horizontal axes.
 FREE_PER_FOOT = 5

@@ -118,6 +118,14 @@ class SynthesisSettings:
         ZMP 20-30 cm outside the support foot), so by default the criterion stage already
         prefers balanced motions (0.1: a 1 cm excursion at every sample costs a tenth of
         the starting criterion).
+    floor_limits : bool
+        Under the muscle criteria, share the ground reaction between two feet down within
+        the floor's limits (:mod:`.floor`: every sole point pushes, none pulls) instead of
+        the paper's fractions plus an internal wrench priced per unit (the default). Not
+        the default: measured 2026-12-25 (``docs/synthesis.md``, "The floor's own
+        limits"), it prices the captured walk alike and gives the adult gait a cheaper
+        optimum, but the kick's anticipatory shift is weaker (its capture point 1 mm
+        short of the support foot at lift-off).
     """
 
     criterion: str = DEFAULT_CRITERION
@@ -134,6 +142,7 @@ class SynthesisSettings:
     balance_weight: float = 0.1
     boundary_accelerations: str = "free"
     stability_evaluations: int = 120
+    floor_limits: bool = False
 
     def __post_init__(self) -> None:
         """Refuse settings the synthesis cannot run with, naming the setting (a float
@@ -328,17 +337,18 @@ class _Prepared:
 
 
 def sample_model(model: BodyModel, boundary: BoundaryConditions, chains,
-                 criterion: str) -> SampleModel:
+                 criterion: str, floor_limits: bool = False) -> SampleModel:
     """The model of every time sample the synthesis prices (:class:`.criteria.SampleModel`)
     for these boundary conditions and the feet's closed chains
-    (:func:`.phases.foot_chains`)."""
+    (:func:`.phases.foot_chains`), double support within the floor's limits with
+    ``floor_limits`` (:attr:`SynthesisSettings.floor_limits`)."""
     lowest = contact_from_postures(model, boundary.feet, boundary.start.q,
                                    boundary.end.q)[2]
     return SampleModel(model, boundary.feet, boundary.floor, criterion,
                        q_reference=boundary.start.q,
                        contact_bodies=tuple(c.contact_body for c in chains),
                        boundary_postures=(boundary.start.q, boundary.end.q),
-                       penalty_floor=lowest)
+                       penalty_floor=lowest, floor_limits=floor_limits)
 
 
 def _prepare(model: BodyModel, boundary: BoundaryConditions, settings: SynthesisSettings, *,
@@ -353,7 +363,8 @@ def _prepare(model: BodyModel, boundary: BoundaryConditions, settings: Synthesis
     boundary = replace(boundary, notes=tuple(boundary.notes) + tuple(chain_notes))
     phases = support_phases(boundary.start.time, boundary.end.time, names,
                             boundary.initial_contact, boundary.events)
-    samples = sample_model(model, boundary, chains, settings.criterion)
+    samples = sample_model(model, boundary, chains, settings.criterion,
+                           settings.floor_limits)
 
     # boundary postures (section 4.2)
     adjustments = []

@@ -403,10 +403,9 @@ def value_columns(compared: dict) -> list[ValueColumn]:
 def value_note(compared: dict) -> str:
     """What the table's values are of."""
     return (f"Both motions priced alike on the {compared.get('frames', 0)} analysed frames "
-            f"{compared.get('start_s', 0):.2f}-{compared.get('end_s', 0):.2f} s (under the "
-            "muscle criteria the muscles choose how two feet down share the ground "
-            "reaction, each sole point pushing, none pulling; the torques share it by the "
-            "paper's rule); bold: the criterion optimised.")
+            f"{compared.get('start_s', 0):.2f}-{compared.get('end_s', 0):.2f} s (the ground "
+            "reaction shared between the feet down by the paper's rule, the muscles "
+            "choosing the feet's internal wrench); bold: the criterion optimised.")
 
 
 def _number(value, percent: bool = False) -> str:
