@@ -79,6 +79,8 @@ class SynthesisOptions:
     events : {"auto", "capture", "plates", "loads", "typed"}
     typed_events : tuple of str
         ``right:off@0.1`` ... (capture clock) where ``events="typed"``.
+    floor_limits : bool
+        Double support within the floor's limits (``SynthesisSettings.floor_limits``).
     """
 
     start_s: float
@@ -92,13 +94,15 @@ class SynthesisOptions:
     accelerations: str = "free"
     events: str = "auto"
     typed_events: tuple[str, ...] = ()
+    floor_limits: bool = False
 
 
-def _values(model, times, q, qd, qdd, contact, feet, floor, names) -> dict:
+def _values(model, times, q, qd, qdd, contact, feet, floor, names,
+            floor_limits: bool = False) -> dict:
     from musclemotion.core.synthesis.motion_criteria import motion_criteria, stability_summary
 
     values = motion_criteria(model, times, q, qd, qdd, contact, feet=feet, floor=floor,
-                             criteria=names)
+                             criteria=names, floor_limits=floor_limits)
     S, inside = stability_summary(model, times, q, qd, qdd, contact, feet=feet, floor=floor)
     return {**values, "S": S, "zmp_inside_fraction": inside}
 
@@ -121,7 +125,9 @@ def motion_values(out, conditions, kin, inside, cancel: CancelToken) -> dict:
     -------
     dict
         ``{"criterion", "frames", "start_s", "end_s", "optimiser_value",
-        "optimiser_samples", "real": {...}, "synthesised": {...}}``, each of the two a
+        "optimiser_samples", "floor_limits", "real": {...}, "synthesised": {...}}``
+        (``floor_limits``: double support priced within the floor's limits, as the
+        synthesis did), each of the two a
         dict of every criterion the model prices (:data:`CRITERIA`' keys), ``"S"`` (N m s)
         and ``"zmp_inside_fraction"`` (0-1); JSON-able.
     """
@@ -134,15 +140,18 @@ def motion_values(out, conditions, kin, inside, cancel: CancelToken) -> dict:
     contact = contact_from_events(times, conditions.foot_names, conditions.initial_contact,
                                   conditions.events)
     cancel.check()
+    floor_limits = bool(out.settings.get("floor_limits", False))
     real = _values(model, times, kin.q[inside], kin.qd[inside], kin.qdd[inside], contact, feet,
-                   floor, names)
+                   floor, names, floor_limits)
     cancel.check()
     m = out.motion
-    synthesised = _values(model, m.times, m.q, m.qd, m.qdd, m.contact, feet, floor, names)
+    synthesised = _values(model, m.times, m.q, m.qd, m.qdd, m.contact, feet, floor, names,
+                          floor_limits)
     return {"criterion": out.criterion, "frames": int(times.size),
             "start_s": float(times[0]), "end_s": float(times[-1]),
             "optimiser_value": float(out.criterion_value),
             "optimiser_samples": int(out.settings.get("grid_samples", 0)),
+            "floor_limits": floor_limits,
             "real": {k: float(v) for k, v in real.items()},
             "synthesised": {k: float(v) for k, v in synthesised.items()}}
 
@@ -176,7 +185,8 @@ def run_synthesis(result: AnalysisResult, capture: Capture, options: SynthesisOp
                                  samples=options.samples, stabilise=options.stabilise,
                                  max_iterations=options.max_iterations,
                                  initial=options.initial,
-                                 boundary_accelerations=held)
+                                 boundary_accelerations=held,
+                                 floor_limits=options.floor_limits)
     cancel.check()
     out = synthesize(model, conditions, settings, reference=inputs.reference,
                      output_times=inputs.frames, progress=progress, cancel=cancel)

@@ -252,3 +252,16 @@ def test_typed_events_that_cannot_be_read_are_a_dialog(qtbot, window) -> None:
     assert "right:jump@1.4" in box.informativeText()
     assert window.session.comparison is None
     box.close()
+
+
+def test_the_floors_limits_reach_the_options_and_the_note(qtbot, window) -> None:
+    """The panel's "within the floor's limits" box reaches the synthesis' options (off by
+    default), and the comparison's note says how both motions' double support was priced."""
+    from musclemotion.gui.views.compare_view import value_note
+
+    panel = window.synthesis_panel
+    assert panel.options().floor_limits is False
+    panel.floor_box.setChecked(True)
+    assert panel.options().floor_limits is True
+    assert "each sole point pushing" in value_note({"floor_limits": True, "frames": 3})
+    assert "internal wrench" in value_note({"frames": 3})

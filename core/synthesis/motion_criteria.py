@@ -75,7 +75,8 @@ def _floor(model: BodyModel, feet, q: np.ndarray, floor: float | None) -> float:
 def motion_criteria(model: BodyModel, times: np.ndarray, q: np.ndarray, qd: np.ndarray,
                     qdd: np.ndarray, contact: np.ndarray, *,
                     feet: tuple[Foot, ...] | None = None, floor: float | None = None,
-                    criteria: Sequence[str] = CRITERIA) -> dict[str, float]:
+                    criteria: Sequence[str] = CRITERIA,
+                    floor_limits: bool = False) -> dict[str, float]:
     """The criteria ``J`` of a motion, as the optimiser integrates them.
 
     Parameters
@@ -95,6 +96,9 @@ def motion_criteria(model: BodyModel, times: np.ndarray, q: np.ndarray, qd: np.n
         sole point of the first and the last posture, as :mod:`.boundary` finds it.
     criteria : sequence of str
         Any of :data:`.criteria.CRITERIA`.
+    floor_limits : bool
+        Double support within the floor's limits under the muscle criteria
+        (:attr:`.synthesize.SynthesisSettings.floor_limits`).
 
     Returns
     -------
@@ -113,7 +117,8 @@ def motion_criteria(model: BodyModel, times: np.ndarray, q: np.ndarray, qd: np.n
     times, q, qd, qdd, contact = _checked(model, times, q, qd, qdd, contact, feet)
     floor = _floor(model, feet, q, floor)
     wanted = tuple(dict.fromkeys(criteria))
-    models = {c: SampleModel(model, feet, floor, c, q_reference=q[0]) for c in wanted}
+    models = {c: SampleModel(model, feet, floor, c, q_reference=q[0],
+                             floor_limits=floor_limits) for c in wanted}
     muscles = any(m.uses_muscles for m in models.values())
     # one evaluation serves every criterion: only the integrand differs
     muscle_model = next((m for m in models.values() if m.uses_muscles), None)

@@ -402,10 +402,15 @@ def value_columns(compared: dict) -> list[ValueColumn]:
 
 def value_note(compared: dict) -> str:
     """What the table's values are of."""
+    if compared.get("floor_limits"):
+        split = ("under the muscle criteria the muscles choosing how the feet down share "
+                 "the ground reaction, each sole point pushing, none pulling")
+    else:
+        split = ("the ground reaction shared between the feet down by the paper's rule, the "
+                 "muscles choosing the feet's internal wrench")
     return (f"Both motions priced alike on the {compared.get('frames', 0)} analysed frames "
-            f"{compared.get('start_s', 0):.2f}-{compared.get('end_s', 0):.2f} s (the ground "
-            "reaction shared between the feet down by the paper's rule, the muscles "
-            "choosing the feet's internal wrench); bold: the criterion optimised.")
+            f"{compared.get('start_s', 0):.2f}-{compared.get('end_s', 0):.2f} s ({split}); "
+            "bold: the criterion optimised.")
 
 
 def _number(value, percent: bool = False) -> str:

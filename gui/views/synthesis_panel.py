@@ -84,6 +84,13 @@ class SynthesisPanel(QWidget):
                                        "into the support area (the paper's sections 4.2, 4.3)",
                                        checked=True)
         form.addRow("", self.stabilise_box)
+        self.floor_box = check_box("floor_box", "Feet share within the floor's limits",
+                                   "Under the muscle criteria, the muscles choose how two feet "
+                                   "down share the ground reaction, every sole point pushing "
+                                   "and none pulling (default: the paper's fractions plus an "
+                                   "internal wrench between the feet; docs/synthesis.md)",
+                                   checked=False)
+        form.addRow("", self.floor_box)
         self.initial_box = QComboBox()
         self.initial_box.setObjectName("initial_box")
         self.initial_box.addItem("the better of the two", "auto")
@@ -231,7 +238,8 @@ class SynthesisPanel(QWidget):
             max_iterations=self.iterations_box.value(),
             stabilise=self.stabilise_box.isChecked(), initial=self.initial_box.currentData(),
             accelerations="zero" if self.rest_box.isChecked() else "free",
-            events=self.events_box.currentData(), typed_events=typed)
+            events=self.events_box.currentData(), typed_events=typed,
+            floor_limits=self.floor_box.isChecked())
 
     def request(self) -> None:
         self.synthesise_requested.emit(self.options())
