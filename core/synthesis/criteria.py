@@ -902,12 +902,11 @@ class SampleModel:
     def _off_sole(self, out: SampleOutputs) -> np.ndarray:
         """The floor's moments off the sole points (F, 4), in units of
         :data:`.floor.OFF_SOLE_MOMENT_UNIT`: what the floor cannot do, so the criterion
-        pays for it as for a muscle (zero where one foot is down, or without the floor's
-        limits; (F, 0) for a model with one foot)."""
+        pays for it as for a muscle (zero where one foot is down; (F, 0) without the
+        floor's limits, so that the residuals are as they were)."""
         off = out.extra.get("off_sole")
-        if off is None:
-            return np.zeros((out.tau.shape[0], len(OFF_SOLE_COLUMNS) if len(self.feet) == 2
-                             else 0))
+        if off is None or not self.floor_limits:
+            return np.zeros((out.tau.shape[0], 0))
         return off
 
     def penalty(self, q: np.ndarray, out: SampleOutputs, residual: np.ndarray,
