@@ -10,7 +10,11 @@ ratios, so the report gives both.
 
     python benchmarks/bench_synthesis.py            # all tables (a few minutes)
     python benchmarks/bench_synthesis.py criteria   # one table: criteria, harmonics,
-                                                    # durations or kick
+                                                    # durations, kick or floor
+
+``floor`` (not in the default run) compares, under minimum muscle action, the default
+double support (the paper's fractions plus the internal wrench) with the floor's limits
+(``SynthesisSettings(floor_limits=True)``) on the 0.5 s and 0.25 s rises.
 """
 
 from __future__ import annotations
@@ -92,6 +96,12 @@ def durations(model) -> None:
 
 
 def kick(model) -> None:
+    boundary = _kick_boundary(model)
+    rows = [(c, timed(model, boundary, criterion=c)) for c in ("muscle-action", "torque")]
+    table("the paper's kick (0.5 s, single support from 0.1 s, stabilised)", rows)
+
+
+def _kick_boundary(model):
     import kick as kick_example  # examples/kick.py
 
     q0, q1 = kick_example.postures(model)
@@ -99,11 +109,20 @@ def kick(model) -> None:
 
     from musclemotion.core.synthesis.phases import GaitEvent
 
-    boundary = boundary_conditions(model, at_rest(0.0, q0), at_rest(0.5, q1),
-                                   events=(GaitEvent(0.1, "right", "off"),),
-                                   initial_contact=(True, True))
-    rows = [(c, timed(model, boundary, criterion=c)) for c in ("muscle-action", "torque")]
-    table("the paper's kick (0.5 s, single support from 0.1 s, stabilised)", rows)
+    return boundary_conditions(model, at_rest(0.0, q0), at_rest(0.5, q1),
+                               events=(GaitEvent(0.1, "right", "off"),),
+                               initial_contact=(True, True))
+
+
+def floor(model) -> None:
+    rows = []
+    for duration, samples in ((0.5, SynthesisSettings().samples), (0.25, 11)):
+        boundary = squat_rise(model, duration)
+        for limits in (False, True):
+            label = f"{duration:.2f} s, {'floor limits' if limits else 'internal wrench'}"
+            rows.append((label, timed(model, boundary, samples=samples,
+                                      floor_limits=limits)))
+    table("squat rise, muscle action, M = 3: double support's split", rows)
 
 
 def main() -> None:
@@ -116,7 +135,7 @@ def main() -> None:
           f"coordinates ({time.perf_counter() - began:.1f} s to build)")
     for name in which:
         {"criteria": criteria, "harmonics": harmonics, "durations": durations,
-         "kick": kick}[name](model)
+         "kick": kick, "floor": floor}[name](model)
 
 
 if __name__ == "__main__":
