@@ -87,6 +87,7 @@ from ..model import BodyModel
 from ..muscle_geometry import muscle_geometry
 from ..synthesis_names import CRITERIA, DEFAULT_CRITERION
 from ..zmp import Foot, center_of_pressure, up_vector
+from .boundary import CONTACT_TOLERANCE
 from .floor import OFF_SOLE_COLUMNS, FloorColumns, floor_columns
 from .forces import free_values, linearised_forces, smooth_forces
 from .phases import free_coordinates, root_coordinates
@@ -223,7 +224,8 @@ class SampleModel:
     criterion : str
         One of :data:`CRITERIA`.
     tolerance : float
-        A sole point of a foot down supports the body while within this of the floor, m.
+        A sole point of a foot down supports the body while within this of the floor, m
+        (default the synthesis' :data:`.boundary.CONTACT_TOLERANCE`).
     q_reference : ndarray, shape (n,), optional
         A posture at which the muscle-actuated coordinates are found (default: the
         model's defaults).
@@ -262,7 +264,7 @@ class SampleModel:
     """
 
     def __init__(self, model: BodyModel, feet: tuple[Foot, ...], floor: float,
-                 criterion: str = DEFAULT_CRITERION, tolerance: float = 0.03,
+                 criterion: str = DEFAULT_CRITERION, tolerance: float = CONTACT_TOLERANCE,
                  q_reference: np.ndarray | None = None,
                  penalties: PenaltyWeights | None = None,
                  contact_bodies: tuple[int, ...] | None = None,
