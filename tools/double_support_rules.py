@@ -15,12 +15,12 @@ most, under each rule:
 - ``pairs``: the ``paper`` split plus the internal wrench between the feet that the
   muscle-force problem chooses
   (:meth:`musclemotion.core.synthesis.criteria.SampleModel.internal_wrench_columns`; the
-  synthesis' rule from 2026-12-23 to the eighth session (2026-12-25));
+  synthesis' rule since 2026-12-23, the default);
 - ``pairs-zmp``: the same with the distances measured from the ZMP, the centre of
   gravity projected along the reaction (``SampleModel(zmp_sharing=True)``);
 - ``floor``: the split as an unknown of the muscle-force problem within the floor's
   limits, every sole point pushing and none pulling (:mod:`musclemotion.core.synthesis.
-  floor`; what the synthesis uses).
+  floor`; the synthesis' ``floor_limits`` option).
 
 The motions: the captured half cycle of ``gait2354_walk`` carried onto the adult body (as
 ``examples/gait.py``), and the squat of ``examples/squat.py`` synthesised under minimum
