@@ -160,6 +160,11 @@ class SynthesisSettings:
             if not isinstance(value, numbers.Real) or not np.isfinite(value) or value < 0:
                 raise DataMismatchError(f"must be a finite number of 0 or more, not "
                                         f"{value!r} (a synthesis setting)", item=name)
+        for name in ("stabilise", "gauss_newton", "levenberg_marquardt", "floor_limits"):
+            value = getattr(self, name)
+            if not isinstance(value, (bool, np.bool_)):  # "no" would read as True
+                raise DataMismatchError(f"must be True or False, not {value!r} (a synthesis "
+                                        "setting)", item=name)
         if self.criterion not in CRITERIA:
             raise DataMismatchError(f"unknown criterion {self.criterion!r} (one of "
                                     f"{', '.join(CRITERIA)})", item="criterion")

@@ -84,7 +84,7 @@ class SynthesisPanel(QWidget):
                                        "into the support area (the paper's sections 4.2, 4.3)",
                                        checked=True)
         form.addRow("", self.stabilise_box)
-        self.floor_box = check_box("floor_box", "Feet share within the floor's limits",
+        self.floor_box = check_box("floor_box", "Floor limits",
                                    "Under the muscle criteria, the muscles choose how two feet "
                                    "down share the ground reaction, every sole point pushing "
                                    "and none pulling (default: the paper's fractions plus an "
