@@ -421,12 +421,7 @@ class SampleModel:
         need = root
         foot_wrench = weights[..., None] * need[:, None, :]
         J = self.load_jacobians(q) if load_jacobian is None else load_jacobian
-        tau = ne_tau.copy()
-        for k, foot in enumerate(self.feet):
-            w = foot_wrench[:, k]
-            n_origin = w[:, :3] - np.cross(o[:, foot.load_body], w[:, 3:])
-            tau -= (np.einsum("fin,fi->fn", J[:, k, :3], n_origin)
-                    + np.einsum("fin,fi->fn", J[:, k, 3:], w[:, 3:]))
+        tau = self._minus_feet(ne_tau, J, o, foot_wrench)
         total = foot_wrench.sum(axis=1)
         zmp, _ = center_of_pressure(total, self.up, self.floor)
         down = contact[:, owner] & near
@@ -475,18 +470,13 @@ class SampleModel:
 
         if copies is None:
             return at(slice(None))
-        base_of, is_base = copies
-        same = (~is_base & (q == q[base_of]).all(axis=1)
-                & (contact == contact[base_of]).all(axis=1))
-        own = np.flatnonzero(~same)
-        shared = np.flatnonzero(same)
+        own, shared, base = _posture_rows(q, contact, copies)
         part = at(own)
-        F = q.shape[0]
         arrays = []
         for a in (part.bounded, part.free, part.bounded_wrench, part.free_wrench):
-            full = np.empty((F,) + a.shape[1:])
+            full = np.empty((q.shape[0],) + a.shape[1:])
             full[own] = a
-            full[shared] = full[base_of[shared]]
+            full[shared] = full[base]
             arrays.append(full)
         return FloorColumns(*arrays, part.point_foot, part.free_foot)
 
@@ -497,21 +487,28 @@ class SampleModel:
         limits, :mod:`.floor`; the paper's fractions where one foot is down, or without
         the floor's limits), for the analysis of a synthesised motion (full state)."""
         contact = np.asarray(contact, dtype=bool)
-        out = self.evaluate(q, qd, qdd, contact, muscles=False)
-        if not (self.uses_muscles and self.internal_wrench and self.floor_limits
-                and contact.all(axis=1).any()):
+        chosen = (self.uses_muscles and self.internal_wrench and self.floor_limits
+                  and contact.all(axis=1).any())
+        out = self.evaluate(q, qd, qdd, contact, muscles=chosen)
+        if not chosen:
             return out.tau, out.foot_wrench
-        full = self.evaluate(q, qd, qdd, contact, muscles=True)
-        wrench = full.extra["floor_wrench"]
-        J = self.load_jacobians(q)
+        wrench = out.extra["floor_wrench"]
         o = body_transforms(self.model, q)[..., :3, 3]
-        tau = newton_euler(self.model, q, qd, qdd).tau
+        return self._minus_feet(newton_euler(self.model, q, qd, qdd).tau,
+                                self.load_jacobians(q), o, wrench), wrench
+
+    def _minus_feet(self, tau_free: np.ndarray, J: np.ndarray, o: np.ndarray,
+                    wrench: np.ndarray) -> np.ndarray:
+        """``tau_free - sum_k J_k' w_k`` (F, n): the generalised forces with the feet's
+        ground wrenches ``wrench`` (F, n_f, 6; about the origin) applied at their load
+        bodies (Jacobians ``J`` (F, n_f, 6, n), body origins ``o`` (F, nb, 3))."""
+        tau = tau_free.copy()
         for k, foot in enumerate(self.feet):
             w = wrench[:, k]
             n_body = w[:, :3] - np.cross(o[:, foot.load_body], w[:, 3:])
-            tau = tau - (np.einsum("fin,fi->fn", J[:, k, :3], n_body)
-                         + np.einsum("fin,fi->fn", J[:, k, 3:], w[:, 3:]))
-        return tau, wrench
+            tau -= (np.einsum("fin,fi->fn", J[:, k, :3], n_body)
+                    + np.einsum("fin,fi->fn", J[:, k, 3:], w[:, 3:]))
+        return tau
 
     def _dynamics(self, q, qd, qdd, copies):
         """Newton-Euler's generalised forces, root wrench, body rotations and origins
@@ -574,7 +571,7 @@ class SampleModel:
         and z, in ground, then the vertical force pair; zero where a foot is up.
         """
         F = J.shape[0]
-        weight = self.model.mass * float(np.linalg.norm(self.model.gravity))
+        weight = self.weight
         unit = np.zeros((INTERNAL_COLUMNS, 6))  # [moment about the origin; force] per unit
         unit[:2, 3:] = INTERNAL_FORCE_UNIT * weight * self._horizontal
         unit[2:5, :3] = INTERNAL_MOMENT_UNIT * weight * np.eye(3)
@@ -597,14 +594,10 @@ class SampleModel:
         (see :meth:`muscle_state`) in its posture (a perturbed rate or acceleration)."""
         if copies is None:
             return self.internal_wrench_columns(J, o, centroids, contact)
-        base_of, is_base = copies
-        same = (~is_base & (q == q[base_of]).all(axis=1)
-                & (contact == contact[base_of]).all(axis=1))
-        own = np.flatnonzero(~same)
+        own, shared, base = _posture_rows(q, contact, copies)
         cols = np.empty((q.shape[0], J.shape[-1], INTERNAL_COLUMNS))
         cols[own] = self.internal_wrench_columns(J[own], o[own], centroids[own], contact[own])
-        shared = np.flatnonzero(same)
-        cols[shared] = cols[base_of[shared]]
+        cols[shared] = cols[base]
         return cols
 
     def internal_wrench_actuators(self, q: np.ndarray, contact: np.ndarray):
@@ -923,7 +916,7 @@ class SampleModel:
         qj = q[:, self.joints]
         excess = (np.clip(qj - self.range_hi, 0.0, None) + np.clip(self.range_lo - qj, 0.0,
                                                                      None)) / self.range_unit
-        weight = self.model.mass * float(np.linalg.norm(self.model.gravity))
+        weight = self.weight
         pull = np.clip(w.min_push - out.vertical_force / weight, 0.0, None)
         return (w.floor * np.sum(depth**2, axis=1) + w.joint_range * np.sum(excess**2, axis=1)
                 + w.closed_chain * residual**2 + w.push * pull**2)
@@ -958,6 +951,17 @@ def _call_groups(rows: list[int], muscles: list[np.ndarray]) -> list[list[int]]:
                   groups[i][2] | groups[j][2])
         groups = [g for k, g in enumerate(groups) if k not in pair] + [merged]
     return [g[0] for g in groups]
+
+
+def _posture_rows(q: np.ndarray, contact: np.ndarray, copies) -> tuple:
+    """Rows to compute (``own``) and rows that take their base row's result (``shared``,
+    copies in their base row's posture and contact, a perturbed rate or acceleration),
+    with those base rows (``base``), for quantities of the posture alone."""
+    base_of, is_base = copies
+    same = (~is_base & (q == q[base_of]).all(axis=1)
+            & (contact == contact[base_of]).all(axis=1))
+    shared = np.flatnonzero(same)
+    return np.flatnonzero(~same), shared, base_of[shared]
 
 
 def _with_rows(A: np.ndarray, bp: np.ndarray, extra: int) -> tuple:
