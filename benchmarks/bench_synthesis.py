@@ -12,9 +12,9 @@ ratios, so the report gives both.
     python benchmarks/bench_synthesis.py criteria   # one table: criteria, harmonics,
                                                     # durations, kick or floor
 
-``floor`` (not in the default run) compares, under minimum muscle action, the default
-double support (the paper's fractions plus the internal wrench) with the floor's limits
-(``SynthesisSettings(floor_limits=True)``) on the 0.5 s and 0.25 s rises.
+``floor`` (not in the default run) compares, under minimum muscle action, the paper's
+fractions plus the internal wrench (``SynthesisSettings(floor_limits=False)``) with the
+default double support within the floor's limits on the 0.5 s and 0.25 s rises.
 """
 
 from __future__ import annotations

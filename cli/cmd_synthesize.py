@@ -59,11 +59,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="minimise the criterion by BFGS alone, as the paper (default: "
                         "Levenberg-Marquardt first where the criterion is a sum of squares, "
                         "BFGS finishing)")
-    parser.add_argument("--floor-limits", action="store_true",
+    parser.add_argument("--floor-limits", action=argparse.BooleanOptionalAction,
+                        default=True,
                         help="under the muscle criteria, let the muscles choose how two feet "
-                        "down share the ground reaction within the floor's limits (every sole "
-                        "point pushing, none pulling; default: the paper's fractions plus an "
-                        "internal wrench between the feet)")
+                        "down share the ground reaction within the floor's limits, every sole "
+                        "point pushing, none pulling, a leaving foot unloading before its "
+                        "foot-off (the default); --no-floor-limits: the paper's fractions "
+                        "plus an internal wrench between the feet")
     parser.add_argument("--out", type=Path, default=Path("synthesis"),
                         help="output folder (default ./synthesis)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -94,7 +94,7 @@ class SynthesisOptions:
     accelerations: str = "free"
     events: str = "auto"
     typed_events: tuple[str, ...] = ()
-    floor_limits: bool = False
+    floor_limits: bool = True
 
 
 def _values(model, times, q, qd, qdd, contact, feet, floor, names,

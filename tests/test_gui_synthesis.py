@@ -255,13 +255,16 @@ def test_typed_events_that_cannot_be_read_are_a_dialog(qtbot, window) -> None:
 
 
 def test_the_floors_limits_reach_the_options_and_the_note(qtbot, window) -> None:
-    """The panel's "within the floor's limits" box reaches the synthesis' options (off by
-    default), and the comparison's note says how both motions' double support was priced."""
+    """The panel's "Floor limits" box reaches the synthesis' options (on by default, as
+    the synthesis' own default), and the comparison's note says how both motions' double
+    support was priced."""
+    from musclemotion.core.synthesis import SynthesisSettings
     from musclemotion.gui.views.compare_view import value_note
 
     panel = window.synthesis_panel
+    assert panel.options().floor_limits is True is SynthesisSettings().floor_limits
+    panel.floor_box.setChecked(False)
     assert panel.options().floor_limits is False
     panel.floor_box.setChecked(True)
-    assert panel.options().floor_limits is True
     assert "each sole point pushing" in value_note({"floor_limits": True, "frames": 3})
     assert "internal wrench" in value_note({"frames": 3})

@@ -204,6 +204,73 @@ def test_the_analysis_shares_the_load_as_the_optimiser(body):
     assert np.abs(wrench[..., 3:] @ sm.up).min() > 0.0
 
 
+def test_a_foot_about_to_leave_or_just_down_has_its_capacity_ramped():
+    """The leaving foot's capacity falls to the least at its last sample down, over the
+    ramp (or the double support where shorter); a foot just down rises from it; a foot
+    alone down, or in a double support with no event at its ends, keeps 1."""
+    from musclemotion.core.synthesis.floor import LOAD_RAMP, load_capacity
+
+    t = np.linspace(0.0, 0.6, 25)  # 25 ms apart
+    contact = np.ones((t.size, 2), bool)
+    off, down = 4, 16  # foot 0 leaves after 0.1 s, lands at 0.4 s
+    contact[off + 1:down, 0] = False
+    cap = load_capacity(t, contact)
+    assert np.allclose(cap[:, 1], 1.0)
+    assert cap[off, 0] == pytest.approx(1e-3) and cap[down, 0] == pytest.approx(1e-3)
+    assert cap[0, 0] == pytest.approx(1.0)  # the ramp is the 0.1 s double support
+    assert cap[2, 0] == pytest.approx(0.5)  # halfway: 3u^2 - 2u^3 at u = 1/2
+    assert np.all(np.diff(cap[:off + 1, 0]) < 0)
+    assert cap[down + 2, 0] == pytest.approx(0.5)
+    assert np.allclose(cap[down + 4:, 0], 1.0)  # LOAD_RAMP after the strike
+    assert LOAD_RAMP == pytest.approx(0.1)
+    assert np.allclose(load_capacity(t, np.ones((t.size, 2), bool)), 1.0)
+    assert np.allclose(load_capacity(t, contact[:, :1]), 1.0)
+
+
+def test_the_capacity_ramps_to_the_phases_events_between_samples():
+    """With the support phases given, the ramps end at the events' own times, not at the
+    nearest samples down (frames at 64 Hz: the strike at 0.4 s falls between two)."""
+    from musclemotion.core.synthesis.floor import load_capacity
+    from musclemotion.core.synthesis.phases import Phase
+
+    phases = (Phase(0.0, 0.1, (True, True)), Phase(0.1, 0.4, (False, True)),
+              Phase(0.4, 0.6, (True, True)))
+    t = np.arange(0.0, 0.6, 1.0 / 64.0)
+    contact = np.ones((t.size, 2), bool)
+    contact[(t > 0.1) & (t < 0.4), 0] = False
+    first = np.flatnonzero(t >= 0.4)[0]
+    u = (t[first] - 0.4) / 0.1
+    assert load_capacity(t, contact, phases=phases)[first, 0] == pytest.approx(
+        u * u * (3 - 2 * u))
+    assert load_capacity(t, contact)[first, 0] == pytest.approx(1e-3)
+    last = np.flatnonzero(t <= 0.1)[-1]
+    u = (0.1 - t[last]) / 0.1
+    assert load_capacity(t, contact, phases=phases)[last, 0] == pytest.approx(
+        u * u * (3 - 2 * u))
+
+
+def test_a_foot_of_no_capacity_carries_nothing_and_is_no_support(body):
+    """Within the floor's limits, a foot at its foot-off carries no load: the other foot
+    takes the whole reaction (its centre of pressure moved off its soles if need be) and
+    alone makes the support area; by default every foot down is support."""
+    q, feet = _standing(body, frames=2)
+    qd = np.zeros_like(q)
+    both = np.ones((2, 2), bool)
+    capacity = np.array([[1.0, 1.0], [1.0, 1e-3]])
+    sm = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0], floor_limits=True)
+    out = sm.evaluate(q, qd, qd, both, capacity=capacity)
+    vertical = out.extra["floor_wrench"][..., 3:] @ sm.up  # (F, 2), N
+    weight = body.mass * 9.80665
+    assert vertical[0].min() > 0.3 * weight  # shared while both may carry
+    assert abs(vertical[1, 1]) < 0.01 * weight and vertical[1, 0] > 0.98 * weight
+    assert np.array_equal(sm.supporting(both, capacity), [[True, True], [True, False]])
+    assert not out.sole_down[1, sm._owner == 1].any() and out.sole_down[1, sm._owner == 0].any()
+    plain = SampleModel(body, feet, 0.0, "muscle-action", q_reference=q[0])
+    assert np.array_equal(plain.supporting(both, capacity), both)
+    torque = SampleModel(body, feet, 0.0, "torque", q_reference=q[0], floor_limits=True)
+    assert np.array_equal(torque.supporting(both, capacity), both)  # the paper's fractions
+
+
 def test_the_knee_stops_at_straight_whichever_way_it_flexes(body):
     """AAOS: knee extension 0. The built-in knee flexes negative (-120 to 10 degrees): its
     range ends at 0; a knee that flexes positive (Rajagopal's, 0 to 140) keeps 0 to 140."""

@@ -81,8 +81,9 @@ def test_gait_half_cycle_on_the_adult_body(reference) -> None:
 def test_command_line_writes_the_results(reference, tmp_path) -> None:
     """``musclemotion synthesize`` on OpenSim's IK result of the walking example: the
     files, OpenSim's layout of synthesized.mot and the summary's fields; ``--bfgs-only``
-    and ``--floor-limits`` reach the settings (BFGS alone: no Levenberg-Marquardt stage;
-    double support within the floor's limits, which the torque criterion ignores)."""
+    and ``--no-floor-limits`` reach the settings (BFGS alone: no Levenberg-Marquardt
+    stage; double support as the paper's fractions and an internal wrench, which the
+    torque criterion ignores)."""
     ik = reference / "gait2354_walk" / "opensim_4.6" / "ik.mot"
     model = reference / "gait2354_walk" / "subject01_simbody.osim"
     out = tmp_path / "out"
@@ -90,7 +91,7 @@ def test_command_line_writes_the_results(reference, tmp_path) -> None:
         [sys.executable, "-P", "-m", "musclemotion.cli.main", "synthesize", str(ik), "--model",
          str(model), "--from", "0.70", "--to", "1.0", "--criterion", "torque",
          "--harmonics", "1", "--samples", "7", "--max-iterations", "5", "--events",
-         "left:off@0.7867", "--bfgs-only", "--floor-limits", "--quiet", "--out", str(out)],
+         "left:off@0.7867", "--bfgs-only", "--no-floor-limits", "--quiet", "--out", str(out)],
         capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert run.returncode == 0, run.stderr
     names = {p.name for p in out.iterdir()}
@@ -100,7 +101,7 @@ def test_command_line_writes_the_results(reference, tmp_path) -> None:
                 "zmp_inside_fraction", "S_before", "S_after"):
         assert key in summary
     assert summary["settings"]["levenberg_marquardt"] is False
-    assert summary["settings"]["floor_limits"] is True
+    assert summary["settings"]["floor_limits"] is False
     lines = (out / "synthesized.mot").read_text().splitlines()
     assert "inDegrees=yes" in lines
     header = lines[lines.index("endheader") + 1].split("\t")

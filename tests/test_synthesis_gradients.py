@@ -55,7 +55,7 @@ def _problem(model, criterion, events=(), harmonics=2, samples=9, end_angles=Non
     phases = support_phases(0.0, 0.4, bc.foot_names, bc.initial_contact, bc.events)
     sm = SampleModel(model, bc.feet, bc.floor, criterion, q_reference=q0,
                      contact_bodies=tuple(c.contact_body for c in chains),
-                     boundary_postures=(q0, q1))
+                     boundary_postures=(q0, q1), phases=phases)
     arms = [model.coordinate_index(f"{j}_{s}") for s in "rl"
             for j in ("arm_flex", "arm_add", "arm_rot", "elbow_flex")]
     layout = build_layout(model, chains, phases, harmonics,
@@ -108,6 +108,21 @@ def test_criterion_gradient_within_the_floors_limits(body) -> None:
     state = evaluator.solve(grid, evaluator.independent(grid, layout.scale * x, None))
     out = sm.evaluate(*full_state(body, state.q, state.qd, state.qdd), grid.targets.contact)
     assert np.abs(out.extra["off_sole"]).max() > 0.1  # the moments off the soles count
+
+
+def test_gradient_through_a_swing_within_the_floors_limits(body) -> None:
+    """A foot off and on again within the floor's limits: its capacity ramps to its
+    foot-off and from its strike (constant per sample, so the derivatives are the force
+    problem's), and at those events it is no support for the stability's distance."""
+    events = (GaitEvent(0.1, "right", "off"), GaitEvent(0.3, "right", "strike"))
+    evaluator, sm, grid, layout = _problem(body, "muscle-action", events=events)
+    sm.floor_limits = True
+    capacity = sm.capacity(grid.times, grid.targets.contact)
+    assert capacity.min() < 0.01 and (capacity < 1).sum() >= 2
+    x = 0.3 * np.random.default_rng(2).normal(size=layout.n_unknowns)
+    _check(Objective(evaluator, sm, grid, stage="criterion", reference=1.0), x, count=8)
+    _check(Objective(evaluator, sm, grid, stage="stability", anchor=np.zeros_like(x)), x,
+           count=6)
 
 
 def test_gradient_through_a_swing(body) -> None:

@@ -88,7 +88,13 @@ from ..muscle_geometry import muscle_geometry
 from ..synthesis_names import CRITERIA, DEFAULT_CRITERION
 from ..zmp import Foot, center_of_pressure, up_vector
 from .boundary import CONTACT_TOLERANCE
-from .floor import OFF_SOLE_COLUMNS, FloorColumns, floor_columns
+from .floor import (
+    OFF_SOLE_COLUMNS,
+    SUPPORT_CAPACITY,
+    FloorColumns,
+    floor_columns,
+    load_capacity,
+)
 from .forces import free_values, linearised_forces, smooth_forces
 from .phases import free_coordinates, root_coordinates
 from .ranges import normal_ranges
@@ -261,6 +267,9 @@ class SampleModel:
         Height below which a sole point costs the floor penalty, m, where lower than
         ``floor``: a capture's fitted toe may stand below its force plates' surface, and a
         swing foot must be allowed to leave from where its stance held it.
+    phases : tuple of Phase, optional
+        The motion's support phases, whose events :meth:`capacity` ramps the feet's
+        capacity to (default: the contact's own first and last samples down).
     """
 
     def __init__(self, model: BodyModel, feet: tuple[Foot, ...], floor: float,
@@ -273,7 +282,8 @@ class SampleModel:
                  floor_limits: bool = False,
                  zmp_sharing: bool = False,
                  boundary_postures: tuple[np.ndarray, ...] = (),
-                 penalty_floor: float | None = None) -> None:
+                 penalty_floor: float | None = None,
+                 phases: tuple | None = None) -> None:
         if criterion not in CRITERIA:
             raise ValueError(f"unknown criterion {criterion!r}; use one of {CRITERIA}")
         self.model = model
@@ -284,6 +294,7 @@ class SampleModel:
         self.criterion = criterion
         self.tolerance = float(tolerance)
         self.penalties = penalties or PenaltyWeights()
+        self.phases = None if phases is None else tuple(phases)
         self.up = up_vector(model)
         # two horizontal unit axes (the ground axes least along up), for the internal wrench
         flat = np.eye(3) - np.outer(np.eye(3) @ self.up, self.up)
@@ -382,7 +393,8 @@ class SampleModel:
     def evaluate(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, contact: np.ndarray,
                  *, muscles: bool | None = None,
                  load_jacobian: np.ndarray | None = None,
-                 copies: tuple[np.ndarray, np.ndarray] | None = None) -> SampleOutputs:
+                 copies: tuple[np.ndarray, np.ndarray] | None = None,
+                 capacity: np.ndarray | None = None) -> SampleOutputs:
         """Outputs at F samples.
 
         Parameters
@@ -397,6 +409,9 @@ class SampleModel:
             :meth:`load_jacobians` at ``q`` if known.
         copies : (base_of, is_base), optional
             Which rows are perturbed copies of which (see :meth:`muscle_state`).
+        capacity : ndarray, shape (F, n_f), optional
+            Each foot's capacity within the floor's limits
+            (:func:`.floor.load_capacity`; default 1).
         """
         bodies, offsets, owner, masses, coms = self._points()
         ne_tau, root, R, o = self._dynamics(q, qd, qdd, copies)
@@ -406,6 +421,7 @@ class SampleModel:
         h = sole @ self.up
         near = h < self.floor + self.tolerance
         nf = len(self.feet)
+        standing = self.supporting(contact, capacity)
         centroids = self.contact_centroids(sole)
         if self.zmp_sharing:
             centre = center_of_pressure(root, self.up, self.floor)[0]
@@ -424,10 +440,10 @@ class SampleModel:
         tau = self._minus_feet(ne_tau, J, o, foot_wrench)
         total = foot_wrench.sum(axis=1)
         zmp, _ = center_of_pressure(total, self.up, self.floor)
-        down = contact[:, owner] & near
+        down = standing[:, owner] & near
         for k in range(nf):  # a foot down with no point near the floor: its lowest points
             cols = owner == k
-            lost = contact[:, k] & ~down[:, cols].any(axis=1)
+            lost = standing[:, k] & ~down[:, cols].any(axis=1)
             if lost.any():
                 hk = h[np.ix_(lost, cols)]
                 sub = down[:, cols]
@@ -443,7 +459,8 @@ class SampleModel:
             both = contact.all(axis=1)
             if self.internal_wrench and both.any():
                 if self.floor_limits:  # the feet's shares are unknowns: none given
-                    floor = self._floor_columns(J, o, sole, centroids, contact, q, copies)
+                    floor = self._floor_columns(J, o, sole, centroids, contact, q, copies,
+                                                capacity)
                     tau_m = np.where(both[:, None], ne_tau, tau)
                 else:
                     free = self._internal_wrench(J, o, centroids, contact, q, copies)
@@ -456,7 +473,31 @@ class SampleModel:
                     both[:, None], out.muscles.floor_free[:, list(OFF_SOLE_COLUMNS)], 0.0)
         return out
 
-    def _floor_columns(self, J, o, sole, centroids, contact, q, copies) -> FloorColumns:
+    @property
+    def within_floor_limits(self) -> bool:
+        """Whether two feet down share the ground reaction within the floor's limits: the
+        option set, a muscle criterion and two feet (the torque criteria take the paper's
+        fractions whatever the option)."""
+        return self.floor_limits and self.uses_muscles and self.internal_wrench
+
+    def capacity(self, times: np.ndarray, contact: np.ndarray) -> np.ndarray:
+        """The feet's capacity (T, n_f) at ``times`` (T,) with ``contact`` (T, n_f)
+        (:func:`.floor.load_capacity`, at this model's support phases' events)."""
+        return load_capacity(times, contact, phases=self.phases)
+
+    def supporting(self, contact: np.ndarray, capacity: np.ndarray | None = None
+                   ) -> np.ndarray:
+        """The feet down (F, n_f) that count in the support area: where the split is
+        within the floor's limits (:attr:`within_floor_limits`), not a foot whose
+        ``capacity`` (F, n_f) is below :data:`.floor.SUPPORT_CAPACITY` (at its foot-off or
+        strike it carries nothing, so the ZMP must be over the other foot); otherwise
+        every foot down (the paper's fractions load a foot to the instant it leaves)."""
+        if not self.within_floor_limits or capacity is None:
+            return contact
+        return contact & (capacity > SUPPORT_CAPACITY)
+
+    def _floor_columns(self, J, o, sole, centroids, contact, q, copies,
+                       capacity=None) -> FloorColumns:
         """:func:`.floor.floor_columns` at every row, computed once for a base row and
         the copies (see :meth:`muscle_state`) in its posture."""
         both = contact.all(axis=1)
@@ -466,7 +507,7 @@ class SampleModel:
             return floor_columns(J[rows], o[rows], loads, sole[rows], self._owner,
                                  self.centroid_weights(sole[rows] @ self.up),
                                  centroids[rows], self.up, self._horizontal, self.weight,
-                                 both[rows])
+                                 both[rows], None if capacity is None else capacity[rows])
 
         if copies is None:
             return at(slice(None))
@@ -481,15 +522,16 @@ class SampleModel:
         return FloorColumns(*arrays, part.point_foot, part.free_foot)
 
     def chosen_split(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
-                     contact: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                     contact: np.ndarray, capacity: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
         """The generalised forces (F, n) and each foot's ground wrench (F, n_f, 6) with
         the ground reaction shared as the muscle-force problem shares it (the floor's
         limits, :mod:`.floor`; the paper's fractions where one foot is down, or without
-        the floor's limits), for the analysis of a synthesised motion (full state)."""
+        the floor's limits), for the analysis of a synthesised motion (full state), with
+        the feet's ``capacity`` (F, n_f) as :meth:`evaluate` takes it."""
         contact = np.asarray(contact, dtype=bool)
-        chosen = (self.uses_muscles and self.internal_wrench and self.floor_limits
-                  and contact.all(axis=1).any())
-        out = self.evaluate(q, qd, qdd, contact, muscles=chosen)
+        chosen = self.within_floor_limits and contact.all(axis=1).any()
+        out = self.evaluate(q, qd, qdd, contact, muscles=chosen, capacity=capacity)
         if not chosen:
             return out.tau, out.foot_wrench
         wrench = out.extra["floor_wrench"]

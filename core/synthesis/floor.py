@@ -25,11 +25,17 @@ raised above the contact tolerance cannot push: its column is scaled by its smoo
 contact weight (:meth:`.criteria.SampleModel.centroid_weights`, relative to the foot's
 largest), so a rising heel gives its load up smoothly.
 
-An option (``SynthesisSettings(floor_limits=True)``, ``--floor-limits``): by default the
-split is the paper's fractions plus an internal wrench between the feet (force, moment and
-vertical pairs) priced per unit and not limited (:meth:`.criteria.SampleModel.
-internal_wrench_columns`). Measured 2026-12-25 in ``docs/synthesis.md``, "The floor's own
-limits".
+A foot about to leave the floor, or just down, may carry only a share that goes to zero
+at its foot-off or strike (:func:`load_capacity`): every column of that foot is scaled by
+its capacity, so a load it keeps to the last costs ``1 / capacity^2`` as much and the
+muscles shift the body over the other foot beforehand, as the paper's fractions make
+them (its anticipatory postural adjustment, section 5.2).
+
+The synthesis' default since 2026-12-25 (ninth session; ``SynthesisSettings(floor_limits=
+False)`` or ``--no-floor-limits`` instead take the paper's fractions plus an internal
+wrench between the feet, force, moment and vertical pairs, priced per unit and not
+limited: :meth:`.criteria.SampleModel.internal_wrench_columns`). Measured in
+``docs/synthesis.md``, "The floor's own limits" and "The leaving foot unloads".
 """
 
 from __future__ import annotations
@@ -45,8 +51,11 @@ __all__ = [
     "FREE_MOMENT_UNIT",
     "OFF_SOLE_MOMENT_UNIT",
     "SOLE_FORCE_UNIT",
+    "LOAD_RAMP",
+    "SUPPORT_CAPACITY",
     "FloorColumns",
     "floor_columns",
+    "load_capacity",
 ]
 
 #: Body weights of one sole point's push that cost what one muscle at full activation
@@ -71,6 +80,16 @@ OFF_SOLE_MOMENT_UNIT = 0.05
 FREE_PER_FOOT = 5
 #: The free unknowns that move a centre of pressure off its sole points (both feet's).
 OFF_SOLE_COLUMNS = (3, 4, FREE_PER_FOOT + 3, FREE_PER_FOOT + 4)
+#: Seconds over which a foot about to leave gives up its capacity, and a foot just down
+#: takes it up (or the whole double support where shorter): about the double support of
+#: a walk at a natural pace, 10-12 % of a 1 s stride (Winter, *Biomechanics and Motor
+#: Control of Human Movement*, 4th ed., 2009, section 4.3).
+LOAD_RAMP = 0.1
+#: The smallest capacity (a column is never exactly zero).
+_LEAST_CAPACITY = 1e-3
+#: A foot of less capacity does not count in the support area (it is at, or within a
+#: few milliseconds of, its foot-off or strike).
+SUPPORT_CAPACITY = 0.02
 
 
 @dataclass
@@ -131,7 +150,7 @@ def _generalised(J, o, load_bodies, wrench, foot_of):
 def floor_columns(J: np.ndarray, o: np.ndarray, load_bodies, sole: np.ndarray,
                   owner: np.ndarray, use: np.ndarray, centroids: np.ndarray,
                   up: np.ndarray, horizontal: np.ndarray, weight: float,
-                  both: np.ndarray) -> FloorColumns:
+                  both: np.ndarray, capacity: np.ndarray | None = None) -> FloorColumns:
     """The floor's unknowns of two feet down (see the module docstring).
 
     Parameters
@@ -157,6 +176,9 @@ def floor_columns(J: np.ndarray, o: np.ndarray, load_bodies, sole: np.ndarray,
         Body weight, N.
     both : ndarray of bool, shape (F,)
         Samples with both feet down; the columns are zero elsewhere.
+    capacity : ndarray, shape (F, 2), optional
+        Each foot's capacity (:func:`load_capacity`; default 1): its columns are scaled
+        by it.
     """
     F, P = use.shape
     rel = use / np.stack([use[:, owner == k].max(axis=1) for k in range(2)], axis=1)[:, owner]
@@ -175,6 +197,83 @@ def floor_columns(J: np.ndarray, o: np.ndarray, load_bodies, sole: np.ndarray,
     mask = both[:, None, None]
     bw = np.where(mask, bw, 0.0)
     fw = np.where(mask, fw, 0.0)
+    if capacity is not None:
+        capacity = np.asarray(capacity, dtype=float)
+        bw = bw * capacity[:, owner, None]
+        fw = fw * capacity[:, free_foot, None]
     bounded = _generalised(J, o, load_bodies, bw, owner)
     free = _generalised(J, o, load_bodies, fw, free_foot)
     return FloorColumns(bounded, free, bw, fw, np.asarray(owner), free_foot)
+
+
+def load_capacity(times: np.ndarray, contact: np.ndarray, ramp: float = LOAD_RAMP,
+                  phases=None) -> np.ndarray:
+    """Each foot's capacity to carry load (T, n_f) in [1e-3, 1].
+
+    In a double support that ends with a foot's foot-off, that foot's capacity falls from
+    1 to 0 over the last ``ramp`` seconds (or the whole double support where shorter),
+    with a cubic smooth step; in one that begins with a foot's strike, that foot's rises
+    from 0 over the first. Elsewhere it is 1. The events are the support phases' ends
+    where ``phases`` are given, else the last and the first sample down.
+
+    Parameters
+    ----------
+    times : ndarray, shape (T,)
+        s, increasing.
+    contact : ndarray of bool, shape (T, n_f)
+        Feet down.
+    ramp : float
+        s.
+    phases : sequence of :class:`.phases.Phase`, optional
+        The motion's support phases (a sample exactly at an event counts as down).
+    """
+    times = np.asarray(times, dtype=float)
+    contact = np.asarray(contact, dtype=bool)
+    T, nf = contact.shape
+    cap = np.ones((T, nf))
+    if nf < 2 or T < 1:
+        return cap
+    if phases is not None:
+        return np.maximum(_phase_capacity(times, contact, float(ramp), tuple(phases)),
+                          _LEAST_CAPACITY)
+    if T < 2:
+        return cap
+    both = contact.all(axis=1).astype(int)
+    edges = np.diff(np.concatenate([[0], both, [0]]))
+    runs = zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1, strict=True)
+    for i0, i1 in runs:
+        span = times[i1] - times[i0]
+        if span <= 0:
+            continue
+        width = min(float(ramp), span)
+        t = times[i0:i1 + 1]
+        for k in range(nf):
+            if i1 < T - 1 and not contact[i1 + 1, k]:  # leaves after this double support
+                cap[i0:i1 + 1, k] *= _smooth_step((times[i1] - t) / width)
+            if i0 > 0 and not contact[i0 - 1, k]:  # came down at its start
+                cap[i0:i1 + 1, k] *= _smooth_step((t - times[i0]) / width)
+    return np.maximum(cap, _LEAST_CAPACITY)
+
+
+def _phase_capacity(times, contact, ramp, phases) -> np.ndarray:
+    """:func:`load_capacity` from the support phases' exact event times."""
+    cap = np.ones(contact.shape)
+    for i, phase in enumerate(phases):
+        span = phase.end - phase.start
+        if not all(phase.contact) or span <= 0:
+            continue
+        width = min(ramp, span)
+        rows = (times >= phase.start - 1e-12) & (times <= phase.end + 1e-12)
+        t = times[rows]
+        for k in range(contact.shape[1]):
+            if i + 1 < len(phases) and not phases[i + 1].contact[k]:
+                cap[rows, k] *= _smooth_step((phase.end - t) / width)
+            if i > 0 and not phases[i - 1].contact[k]:
+                cap[rows, k] *= _smooth_step((t - phase.start) / width)
+    return cap
+
+
+def _smooth_step(u: np.ndarray) -> np.ndarray:
+    """``3u^2 - 2u^3`` of ``u`` clipped to [0, 1]."""
+    u = np.clip(u, 0.0, 1.0)
+    return u * u * (3.0 - 2.0 * u)

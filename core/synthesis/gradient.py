@@ -139,7 +139,7 @@ def perturbations(coords: np.ndarray, z: np.ndarray, step: float = FD_STEP) -> P
 
 def per_sample(evaluator: MotionEvaluator, g: EvalGrid, z: np.ndarray, base: State,
                outputs: Callable, coords: np.ndarray | None = None,
-               step: float = FD_STEP) -> PerSample:
+               step: float = FD_STEP, capacity: np.ndarray | None = None) -> PerSample:
     """Outputs at the base rows and their finite-difference derivatives in ``z``
     (forward; central for the values that move a foot down where its closed chain is
     curved, see the module docstring).
@@ -153,10 +153,14 @@ def per_sample(evaluator: MotionEvaluator, g: EvalGrid, z: np.ndarray, base: Sta
     base : State
     outputs : callable
         ``outputs(q_full, qd_full, qdd_full, contact, residual, load_jacobian=...,
-        copies=(base_of, is_base)) -> dict`` of per-row arrays (F, ...), for any batch of
-        rows (the first T are the base rows, the others their perturbed copies).
+        copies=(base_of, is_base), capacity=...) -> dict`` of per-row arrays (F, ...), for
+        any batch of rows (the first T are the base rows, the others their perturbed
+        copies); ``capacity`` is the feet's (:func:`.floor.load_capacity`).
     coords : ndarray, shape (T, P), optional
         Default :func:`moving_coordinates`.
+    capacity : ndarray, shape (T, n_f), optional
+        The feet's capacity at the base rows (:meth:`.criteria.SampleModel.capacity`),
+        passed on to ``outputs`` for every row.
     """
     coords = moving_coordinates(evaluator, g) if coords is None else coords
     pert = perturbations(coords, z, step)
@@ -189,7 +193,8 @@ def per_sample(evaluator: MotionEvaluator, g: EvalGrid, z: np.ndarray, base: Sta
     is_base = np.zeros(base_of.size, dtype=bool)
     is_base[:T] = True
     out = outputs(*full, g.targets.contact[rows_all], residual, load_jacobian=load,
-                  copies=(base_of, is_base))
+                  copies=(base_of, is_base),
+                  capacity=None if capacity is None else capacity[rows_all])
     values, derivative = {}, {}
     P, C = coords.shape[1], pert.rows.size
     width = steps.copy()
@@ -259,7 +264,8 @@ def switch_sensitivity(evaluator: MotionEvaluator, coefficients: np.ndarray):
     z = evaluator.independent(sw, coefficients, None)
     state = evaluator.solve(sw, z)
 
-    def outputs(q, qd, qdd, contact, residual, load_jacobian=None, copies=None):
+    def outputs(q, qd, qdd, contact, residual, load_jacobian=None, copies=None,
+                capacity=None):
         return {"state": np.stack([q, qd, qdd], axis=1)}
 
     coords = moving_coordinates(evaluator, sw)

@@ -76,7 +76,7 @@ def motion_criteria(model: BodyModel, times: np.ndarray, q: np.ndarray, qd: np.n
                     qdd: np.ndarray, contact: np.ndarray, *,
                     feet: tuple[Foot, ...] | None = None, floor: float | None = None,
                     criteria: Sequence[str] = CRITERIA,
-                    floor_limits: bool = False) -> dict[str, float]:
+                    floor_limits: bool = True) -> dict[str, float]:
     """The criteria ``J`` of a motion, as the optimiser integrates them.
 
     Parameters
@@ -98,7 +98,7 @@ def motion_criteria(model: BodyModel, times: np.ndarray, q: np.ndarray, qd: np.n
         Any of :data:`.criteria.CRITERIA`.
     floor_limits : bool
         Double support within the floor's limits under the muscle criteria
-        (:attr:`.synthesize.SynthesisSettings.floor_limits`).
+        (:attr:`.synthesize.SynthesisSettings.floor_limits`, whose default this is).
 
     Returns
     -------
@@ -125,7 +125,8 @@ def motion_criteria(model: BodyModel, times: np.ndarray, q: np.ndarray, qd: np.n
     any_model = muscle_model or next(iter(models.values()), None)
     if any_model is None:
         return {}
-    out = any_model.evaluate(q, qd, qdd, contact, muscles=muscles)
+    out = any_model.evaluate(q, qd, qdd, contact, muscles=muscles,
+                             capacity=any_model.capacity(times, contact))
     w = _trapezoid_weights(times)
     values = {}
     for name, sm in models.items():

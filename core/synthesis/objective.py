@@ -113,11 +113,12 @@ class Objective:
             self.reference = max(self.raw_criterion(np.zeros(layout.n_unknowns)), 1e-12)
 
     # ------------------------------------------------------------------ per-sample
-    def _outputs(self, q, qd, qdd, contact, residual, load_jacobian=None, copies=None) -> dict:
+    def _outputs(self, q, qd, qdd, contact, residual, load_jacobian=None, copies=None,
+                 capacity=None) -> dict:
         sm = self.samples
         muscles = self.stage == "criterion" and sm.uses_muscles
         out = sm.evaluate(q, qd, qdd, contact, muscles=muscles, load_jacobian=load_jacobian,
-                          copies=copies)
+                          copies=copies, capacity=capacity)
         d = {"P": sm.penalty(q, out, residual, contact)}
         if self.stage == "criterion":
             d["L"] = sm.integrand(out)
@@ -126,7 +127,7 @@ class Objective:
             if self._want_residuals:
                 d["r"] = sm.residuals(out)
         if self.stage == "stability" or (self.stage == "criterion" and self.balance_weight):
-            g = zmp_support_distance(sm, q, out, contact, copies)
+            g = zmp_support_distance(sm, q, out, sm.supporting(contact, capacity), copies)
             d["s"] = support_margin(g, out.vertical_force, self.margin)
         return d
 
@@ -158,7 +159,9 @@ class Objective:
         z = ev.independent(self.grid, c, sw_state)
         base = ev.solve(self.grid, z)
         coords = self.coords if gradient else self.coords[:, :0]
-        ps = per_sample(ev, self.grid, z, base, self._outputs, coords)
+        ps = per_sample(ev, self.grid, z, base, self._outputs, coords,
+                        capacity=self.samples.capacity(self.grid.times,
+                                                       self.grid.targets.contact))
         if self._want_residuals:
             self._residual_pass = (ps, (sw_coords, sw_deriv) if sw_deriv is not None
                                    else None)
@@ -424,11 +427,12 @@ class StabilityConstraints:
         self.evaluations = 0
         self._cache: dict = {}
 
-    def _outputs(self, q, qd, qdd, contact, residual, load_jacobian=None, copies=None):
+    def _outputs(self, q, qd, qdd, contact, residual, load_jacobian=None, copies=None,
+                 capacity=None):
         sm = self.samples
         out = sm.evaluate(q, qd, qdd, contact, muscles=False, load_jacobian=load_jacobian,
-                          copies=copies)
-        g = zmp_support_distance(sm, q, out, contact, copies)
+                          copies=copies, capacity=capacity)
+        g = zmp_support_distance(sm, q, out, sm.supporting(contact, capacity), copies)
         return {"g": g, "P": sm.penalty(q, out, residual, contact)}
 
     def evaluate(self, x: np.ndarray) -> dict:
@@ -444,7 +448,9 @@ class StabilityConstraints:
         sw_state, _, sw_coords, sw_deriv = switch_sensitivity(ev, c)
         z = ev.independent(self.grid, c, sw_state)
         base = ev.solve(self.grid, z)
-        ps = per_sample(ev, self.grid, z, base, self._outputs, self.coords)
+        ps = per_sample(ev, self.grid, z, base, self._outputs, self.coords,
+                        capacity=self.samples.capacity(self.grid.times,
+                                                       self.grid.targets.contact))
         switch = (sw_coords, sw_deriv) if sw_deriv is not None else None
         Z = sample_jacobians(ev, self.grid, self.coords, switch) * self.scale
         w = self.grid.grid.weights / self.duration

@@ -115,7 +115,8 @@ def analyse_motion(model: BodyModel, samples: SampleModel, times: np.ndarray, q:
     tau, foot_wrench = share.tau, share.foot_wrench
     if muscles and model.muscles:
         if samples.floor_limits:  # the feet's shares as the force problem chose them
-            tau, foot_wrench = samples.chosen_split(qf, qdf, qddf, contact)
+            tau, foot_wrench = samples.chosen_split(qf, qdf, qddf, contact,
+                                                    samples.capacity(times, contact))
         try:
             # as the optimiser prices it: the split between two feet down chosen with
             # the forces, and the muscles' own passive forces only (:mod:`.criteria`)

@@ -252,13 +252,15 @@ def motion_stability(samples: SampleModel, times: np.ndarray, q: np.ndarray, qd:
     """
     need = newton_euler(samples.model, q, qd, qdd).root_wrench
     zmp, _ = center_of_pressure(need, samples.up, samples.floor)
-    out = samples.evaluate(q, qd, qdd, contact, muscles=False)
+    out = samples.evaluate(q, qd, qdd, contact, muscles=False,
+                           capacity=samples.capacity(times, contact))
     st = stability(zmp, out.sole, out.sole_down, need[:, 3:] @ samples.up, samples.up)
     return st, stability_integral(st.s, times), zmp, out.sole
 
 
 def zmp_distances(samples: SampleModel, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
-                  contact: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                  contact: np.ndarray, capacity: np.ndarray | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Where the ZMP is inside the exact support polygon, how far outside, and the smooth
     signed distance the optimiser sees, in one pass of the sample model (what the
     stabilisation checks, without the rest of :func:`.result.analyse_motion`).
@@ -270,6 +272,8 @@ def zmp_distances(samples: SampleModel, q: np.ndarray, qd: np.ndarray, qdd: np.n
         Free coordinates (completed here), rad / m and rates.
     contact : ndarray of bool, shape (T, n_f)
         Feet down.
+    capacity : ndarray, shape (T, n_f), optional
+        The feet's capacity (:func:`.floor.load_capacity`; default 1).
 
     Returns
     -------
@@ -281,8 +285,9 @@ def zmp_distances(samples: SampleModel, q: np.ndarray, qd: np.ndarray, qdd: np.n
         :func:`.support.smooth_signed_distance`, m (negative inside).
     """
     full = full_state(samples.model, q, qd, qdd)
-    out = samples.evaluate(*full, contact, muscles=False)
+    out = samples.evaluate(*full, contact, muscles=False, capacity=capacity)
     st = stability(out.zmp, out.sole, out.sole_down, out.vertical_force, samples.up)
     distance = np.where(st.in_contact, st.distance, np.inf)
-    smooth = zmp_support_distance(samples, full[0], out, contact)
+    smooth = zmp_support_distance(samples, full[0], out,
+                                  samples.supporting(contact, capacity))
     return st.inside, distance, smooth

@@ -120,12 +120,13 @@ class SynthesisSettings:
         the starting criterion).
     floor_limits : bool
         Under the muscle criteria, share the ground reaction between two feet down within
-        the floor's limits (:mod:`.floor`: every sole point pushes, none pulls) instead of
-        the paper's fractions plus an internal wrench priced per unit (the default). Not
-        the default: measured 2026-12-25 (``docs/synthesis.md``, "The floor's own
-        limits"), it prices the captured walk alike and gives the adult gait a cheaper
-        optimum, but the kick's anticipatory shift is weaker (its capture point 1 mm
-        short of the support foot at lift-off).
+        the floor's limits (:mod:`.floor`: every sole point pushes, none pulls; a foot
+        unloads before its foot-off and loads after its strike) instead of the paper's
+        fractions plus an internal wrench priced per unit (False). The default since
+        2026-12-25 (ninth session; ``docs/synthesis.md``, "The leaving foot unloads"):
+        the adult gait's pelvis rises in single support, the child's is arched and sways
+        more than the adult's, and the kick's capture point is over the support foot at
+        lift-off.
     """
 
     criterion: str = DEFAULT_CRITERION
@@ -142,7 +143,7 @@ class SynthesisSettings:
     balance_weight: float = 0.1
     boundary_accelerations: str = "free"
     stability_evaluations: int = 120
-    floor_limits: bool = False
+    floor_limits: bool = True
 
     def __post_init__(self) -> None:
         """Refuse settings the synthesis cannot run with, naming the setting (a float
@@ -213,7 +214,8 @@ def _stabilise_motion(evaluator, samples, grid, out_grid, x_opt, stages, margin,
         ``state`` where the constraints already solved it."""
         if state is None:
             state, _ = evaluator.evaluate(g, scale * xx)
-        return zmp_distances(samples, state.q, state.qd, state.qdd, g.targets.contact)
+        return zmp_distances(samples, state.q, state.qd, state.qdd, g.targets.contact,
+                             samples.capacity(g.times, g.targets.contact))
 
     def key(t: float) -> float:
         return round(float(t), 9)
@@ -342,18 +344,20 @@ class _Prepared:
 
 
 def sample_model(model: BodyModel, boundary: BoundaryConditions, chains,
-                 criterion: str, floor_limits: bool = False) -> SampleModel:
+                 criterion: str, floor_limits: bool = False,
+                 phases: tuple | None = None) -> SampleModel:
     """The model of every time sample the synthesis prices (:class:`.criteria.SampleModel`)
     for these boundary conditions and the feet's closed chains
     (:func:`.phases.foot_chains`), double support within the floor's limits with
-    ``floor_limits`` (:attr:`SynthesisSettings.floor_limits`)."""
+    ``floor_limits`` (:attr:`SynthesisSettings.floor_limits`), its feet's capacity ramped
+    to the events of ``phases`` (:func:`.phases.support_phases`)."""
     lowest = contact_from_postures(model, boundary.feet, boundary.start.q,
                                    boundary.end.q)[2]
     return SampleModel(model, boundary.feet, boundary.floor, criterion,
                        q_reference=boundary.start.q,
                        contact_bodies=tuple(c.contact_body for c in chains),
                        boundary_postures=(boundary.start.q, boundary.end.q),
-                       penalty_floor=lowest, floor_limits=floor_limits)
+                       penalty_floor=lowest, floor_limits=floor_limits, phases=phases)
 
 
 def _prepare(model: BodyModel, boundary: BoundaryConditions, settings: SynthesisSettings, *,
@@ -369,7 +373,7 @@ def _prepare(model: BodyModel, boundary: BoundaryConditions, settings: Synthesis
     phases = support_phases(boundary.start.time, boundary.end.time, names,
                             boundary.initial_contact, boundary.events)
     samples = sample_model(model, boundary, chains, settings.criterion,
-                           settings.floor_limits)
+                           settings.floor_limits, phases)
 
     # boundary postures (section 4.2)
     adjustments = []

@@ -87,9 +87,10 @@ class SynthesisPanel(QWidget):
         self.floor_box = check_box("floor_box", "Floor limits",
                                    "Under the muscle criteria, the muscles choose how two feet "
                                    "down share the ground reaction, every sole point pushing "
-                                   "and none pulling (default: the paper's fractions plus an "
+                                   "and none pulling, a leaving foot unloading before its "
+                                   "foot-off (unchecked: the paper's fractions plus an "
                                    "internal wrench between the feet; docs/synthesis.md)",
-                                   checked=False)
+                                   checked=True)
         form.addRow("", self.floor_box)
         self.initial_box = QComboBox()
         self.initial_box.setObjectName("initial_box")
