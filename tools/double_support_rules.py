@@ -15,12 +15,14 @@ most, under each rule:
 - ``pairs``: the ``paper`` split plus the internal wrench between the feet that the
   muscle-force problem chooses
   (:meth:`musclemotion.core.synthesis.criteria.SampleModel.internal_wrench_columns`; the
-  synthesis' rule since 2026-12-23, the default);
+  synthesis' rule from 2026-12-23, its default until the ninth session, now
+  ``--no-floor-limits``);
 - ``pairs-zmp``: the same with the distances measured from the ZMP, the centre of
   gravity projected along the reaction (``SampleModel(zmp_sharing=True)``);
 - ``floor``: the split as an unknown of the muscle-force problem within the floor's
-  limits, every sole point pushing and none pulling (:mod:`musclemotion.core.synthesis.
-  floor`; the synthesis' ``floor_limits`` option).
+  limits, every sole point pushing and none pulling, a foot unloading before its
+  foot-off and loading after its strike (:mod:`musclemotion.core.synthesis.floor`; the
+  synthesis' default since 2026-12-25, ninth session).
 
 The motions: the captured half cycle of ``gait2354_walk`` carried onto the adult body (as
 ``examples/gait.py``), and the squat of ``examples/squat.py`` synthesised under minimum
@@ -89,7 +91,8 @@ def price(model, feet, floor, times, q, qd, qdd, contact) -> dict:
             free = SampleModel(model, feet, floor, "muscle-action", q_reference=q[0],
                                zmp_sharing=rule == "pairs-zmp",
                                floor_limits=rule == "floor")
-            o = free.evaluate(q, qd, qdd, contact, muscles=True)
+            o = free.evaluate(q, qd, qdd, contact, muscles=True,
+                              capacity=free.capacity(times, contact))
             L, mus = free.integrand(o), o.muscles
             total = (mus.activation ** 2).sum(axis=0)
             result[rule] = {"J": float(np.sum(w * L)), "L": L,
