@@ -44,6 +44,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .phases import Phase
+
 __all__ = [
     "FREE_PER_FOOT",
     "OFF_SOLE_COLUMNS",
@@ -233,44 +235,30 @@ def load_capacity(times: np.ndarray, contact: np.ndarray, ramp: float = LOAD_RAM
     cap = np.ones((T, nf))
     if nf < 2 or T < 1:
         return cap
-    if phases is not None:
-        return np.maximum(_phase_capacity(times, contact, float(ramp), tuple(phases)),
-                          _LEAST_CAPACITY)
-    if T < 2:
-        return cap
-    both = contact.all(axis=1).astype(int)
-    edges = np.diff(np.concatenate([[0], both, [0]]))
-    runs = zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1, strict=True)
-    for i0, i1 in runs:
-        span = times[i1] - times[i0]
-        if span <= 0:
-            continue
-        width = min(float(ramp), span)
-        t = times[i0:i1 + 1]
-        for k in range(nf):
-            if i1 < T - 1 and not contact[i1 + 1, k]:  # leaves after this double support
-                cap[i0:i1 + 1, k] *= _smooth_step((times[i1] - t) / width)
-            if i0 > 0 and not contact[i0 - 1, k]:  # came down at its start
-                cap[i0:i1 + 1, k] *= _smooth_step((t - times[i0]) / width)
-    return np.maximum(cap, _LEAST_CAPACITY)
-
-
-def _phase_capacity(times, contact, ramp, phases) -> np.ndarray:
-    """:func:`load_capacity` from the support phases' exact event times."""
-    cap = np.ones(contact.shape)
+    phases = _sampled_phases(times, contact) if phases is None else tuple(phases)
     for i, phase in enumerate(phases):
         span = phase.end - phase.start
         if not all(phase.contact) or span <= 0:
             continue
-        width = min(ramp, span)
+        width = min(float(ramp), span)
         rows = (times >= phase.start - 1e-12) & (times <= phase.end + 1e-12)
         t = times[rows]
-        for k in range(contact.shape[1]):
-            if i + 1 < len(phases) and not phases[i + 1].contact[k]:
+        for k in range(nf):
+            if i + 1 < len(phases) and not phases[i + 1].contact[k]:  # leaves after it
                 cap[rows, k] *= _smooth_step((phase.end - t) / width)
-            if i > 0 and not phases[i - 1].contact[k]:
+            if i > 0 and not phases[i - 1].contact[k]:  # came down at its start
                 cap[rows, k] *= _smooth_step((t - phase.start) / width)
-    return cap
+    return np.maximum(cap, _LEAST_CAPACITY)
+
+
+def _sampled_phases(times: np.ndarray, contact: np.ndarray) -> tuple[Phase, ...]:
+    """The runs of samples with the same feet down, each from its first sample's time to
+    its last's (the events taken at the first and the last sample down)."""
+    change = np.flatnonzero((contact[1:] != contact[:-1]).any(axis=1)) + 1
+    starts = np.concatenate([[0], change])
+    ends = np.concatenate([change - 1, [contact.shape[0] - 1]])
+    return tuple(Phase(float(times[a]), float(times[b]), tuple(bool(c) for c in contact[a]))
+                 for a, b in zip(starts, ends, strict=True))
 
 
 def _smooth_step(u: np.ndarray) -> np.ndarray:
