@@ -67,7 +67,9 @@ class SynthesisSettings:
     harmonics : int
         M, harmonics of every trajectory.
     samples : int
-        Time samples of the optimiser's grid (the contact events are added).
+        Time samples of the optimiser's grid (the contact events are added). The default
+        is the command's and the app's, 21 (26 until 2026-12-25, ninth session, which only
+        callers of this class and the benchmark took).
     stabilise : bool
         Stabilise the boundary postures and the motion (sections 4.2, 4.3).
     margin : float
@@ -131,7 +133,7 @@ class SynthesisSettings:
 
     criterion: str = DEFAULT_CRITERION
     harmonics: int = 3
-    samples: int = 26
+    samples: int = 21
     stabilise: bool = True
     margin: float = 0.005
     max_iterations: int = 60
