@@ -466,6 +466,8 @@ class SampleModel:
                     free = self._internal_wrench(J, o, centroids, contact, q, copies)
             out.muscles = self.muscle_state(q, qd, tau_m, copies, free, floor)
             if floor is not None:
+                # what chosen_split needs besides the wrenches: references, no work
+                out.extra["newton_euler"] = (ne_tau, J, o)
                 chosen = floor.foot_wrenches(out.muscles.floor_push, out.muscles.floor_free)
                 out.extra["floor_wrench"] = np.where(both[:, None, None], chosen,
                                                      foot_wrench)
@@ -535,9 +537,8 @@ class SampleModel:
         if not chosen:
             return out.tau, out.foot_wrench
         wrench = out.extra["floor_wrench"]
-        o = body_transforms(self.model, q)[..., :3, 3]
-        return self._minus_feet(newton_euler(self.model, q, qd, qdd).tau,
-                                self.load_jacobians(q), o, wrench), wrench
+        ne_tau, J, o = out.extra["newton_euler"]
+        return self._minus_feet(ne_tau, J, o, wrench), wrench
 
     def _minus_feet(self, tau_free: np.ndarray, J: np.ndarray, o: np.ndarray,
                     wrench: np.ndarray) -> np.ndarray:

@@ -92,6 +92,8 @@ class Objective:
         self.evaluator = evaluator
         self.samples = samples
         self.grid = grid
+        # the feet's capacity depends on the grid and the support phases alone
+        self.capacity = samples.capacity(grid.times, grid.targets.contact)
         self.stage = stage
         self.reference = reference
         self.anchor = anchor
@@ -160,8 +162,7 @@ class Objective:
         base = ev.solve(self.grid, z)
         coords = self.coords if gradient else self.coords[:, :0]
         ps = per_sample(ev, self.grid, z, base, self._outputs, coords,
-                        capacity=self.samples.capacity(self.grid.times,
-                                                       self.grid.targets.contact))
+                        capacity=self.capacity)
         if self._want_residuals:
             self._residual_pass = (ps, (sw_coords, sw_deriv) if sw_deriv is not None
                                    else None)
@@ -419,6 +420,7 @@ class StabilityConstraints:
         self.evaluator = evaluator
         self.samples = samples
         self.grid = grid
+        self.capacity = samples.capacity(grid.times, grid.targets.contact)
         self.margin = np.asarray(margin, dtype=float)  # m, or one per sample (T,)
         self.cancel = cancel or CancelToken()
         self.scale = evaluator.layout.scale
@@ -449,8 +451,7 @@ class StabilityConstraints:
         z = ev.independent(self.grid, c, sw_state)
         base = ev.solve(self.grid, z)
         ps = per_sample(ev, self.grid, z, base, self._outputs, self.coords,
-                        capacity=self.samples.capacity(self.grid.times,
-                                                       self.grid.targets.contact))
+                        capacity=self.capacity)
         switch = (sw_coords, sw_deriv) if sw_deriv is not None else None
         Z = sample_jacobians(ev, self.grid, self.coords, switch) * self.scale
         w = self.grid.grid.weights / self.duration

@@ -114,7 +114,7 @@ def analyse_motion(model: BodyModel, samples: SampleModel, times: np.ndarray, q:
     notes: list[str] = []
     tau, foot_wrench = share.tau, share.foot_wrench
     if muscles and model.muscles:
-        if samples.floor_limits:  # the feet's shares as the force problem chose them
+        if samples.within_floor_limits:  # the feet's shares as the force problem chose
             tau, foot_wrench = samples.chosen_split(qf, qdf, qddf, contact,
                                                     samples.capacity(times, contact))
         try:
